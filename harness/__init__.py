@@ -1,0 +1,1 @@
+"""Benchmark harness for text-driven physics-based humanoid control."""

@@ -1,0 +1,61 @@
+"""What every result file records: the command, config, data hash and code version."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+_PACKAGES = ("harness", "mujoco", "numpy", "torch", "rerun-sdk", "pandas", "scipy")
+
+
+def code_version() -> str:
+    """``git describe`` of the source tree (with -dirty), else the package version."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
+            cwd=here, capture_output=True, text=True, timeout=10, check=True,
+        )  # fmt: skip
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        try:
+            return "harness-" + metadata.version("harness")
+        except metadata.PackageNotFoundError:
+            return "unknown"
+
+
+def package_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return versions
+
+
+def config_hash(config: dict) -> str:
+    """Content hash of a JSON-serialisable config (key order does not matter)."""
+    text = json.dumps(config, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def provenance(config: dict, data_hash: str | None = None, seed: int | None = None) -> dict:
+    """The block written under ``"provenance"`` in every summary.json."""
+    return {
+        "command": " ".join(["harness", *sys.argv[1:]]) if sys.argv else "",
+        "argv": list(sys.argv),
+        "seed": seed,
+        "config": config,
+        "config_hash": config_hash(config),
+        "data_hash": data_hash,
+        "code_version": code_version(),
+        "packages": package_versions(),
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }

@@ -1,0 +1,1 @@
+"""The shared MuJoCo SMPL humanoid: skeleton table, model, state, batched env."""

@@ -1,0 +1,1 @@
+"""Rerun logging of rollouts."""

@@ -1,0 +1,1 @@
+"""CLoSD baseline re-implementation (see shared/DESIGN.md section 5)."""

@@ -1,0 +1,1 @@
+"""Shared diffusion core (DiT blocks, schedulers, text encoders, EMA): issue 6."""

@@ -1,0 +1,1 @@
+"""MIND: multi-scale intent diffusion (intent VAE, HIP, IIP, ADiT): issue 6."""

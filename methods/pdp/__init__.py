@@ -1,0 +1,1 @@
+"""PDP baseline re-implementation (see shared/DESIGN.md section 5)."""

@@ -1,0 +1,1 @@
+"""UniPhys baseline re-implementation (see shared/DESIGN.md section 5)."""
