@@ -10,6 +10,11 @@ EPILOG = """\
 examples:
   harness sim check --out runs/check        stand 3 s in the neutral pose, write rollout.rrd
   harness sim xml > humanoid.xml            print the generated MuJoCo model
+  harness data --source procedural --out runs/motions
+                                            build the built-in motion library (cached)
+  harness data --source humanml3d --humanml3d H3D --amass AMASS --out runs/h3d
+                                            convert HumanML3D + AMASS
+  harness data show runs/motions --clips 8 --out runs/motions.rrd
   rerun runs/check/rollout.rrd              replay a recording
 """
 
@@ -25,6 +30,41 @@ def _sim_check(args: argparse.Namespace) -> int:
     print(json.dumps(shown, indent=2))
     bad = any(summary["fallen"]) or any(summary["unstable"])
     return 1 if bad else 0
+
+
+def _summary_view(summary: dict) -> dict:
+    hidden = ("provenance", "family_names", "zmp_inside_by_family", "clips_by_family")
+    view = {k: v for k, v in summary.items() if k not in hidden}
+    if "skipped" in view:
+        view["skipped"] = {k: v for k, v in view["skipped"].items() if k != "items"}
+    return view
+
+
+def _data(args: argparse.Namespace) -> int:
+    from harness.motion import commands
+
+    if args.data_command == "show":
+        path = commands.show(args.library, args.out, args.clips, args.split, args.seed)
+        print(f"wrote {path} ({args.clips} clips); replay with: rerun {path}")
+        return 0
+    if args.source is None or args.out is None:
+        raise ValueError(
+            "harness data needs --source {procedural,humanml3d} and --out DIR (or: harness data show DIR)"
+        )
+    if args.source == "procedural":
+        summary, reused = commands.build_procedural(
+            args.out, args.seed, args.clips, args.workers, not args.no_mirror, not args.quiet, args.force
+        )
+        if reused:
+            print(f"{args.out}: up to date (config hash {summary['config_hash']}), nothing to do")
+    else:
+        if not args.humanml3d or not args.amass:
+            raise ValueError("--source humanml3d needs --humanml3d PATH and --amass PATH")
+        summary = commands.build_humanml3d(
+            args.out, args.humanml3d, args.amass, args.strict, args.workers, not args.quiet
+        )
+    print(json.dumps(_summary_view(summary), indent=2))
+    return 0
 
 
 def _sim_xml(args: argparse.Namespace) -> int:
@@ -74,6 +114,42 @@ def build_parser() -> argparse.ArgumentParser:
 
     xml = sim_sub.add_parser("xml", help="print the generated MJCF model")
     xml.set_defaults(func=_sim_xml)
+
+    data = sub.add_parser(
+        "data",
+        help="build a text-annotated motion library (procedural or HumanML3D + AMASS), or show one",
+        description="Build a motion library in DIR: qpos.npy, clips.parquet, manifest.json and "
+        "summary.json (clips, families, captions, splits, foot skate, penetration, ZMP support). "
+        "The procedural library is deterministic from --seed and cached: re-running with the "
+        "same config does nothing. `harness data show DIR` logs clips to rerun.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    data.add_argument("--source", choices=("procedural", "humanml3d"), help="where the motions come from")
+    data.add_argument("--out", metavar="DIR", help="library directory to write")
+    data.add_argument("--seed", type=int, default=0, help="generator seed (procedural; default 0)")
+    data.add_argument(
+        "--clips",
+        type=_positive_int,
+        default=2000,
+        help="procedural source clips before mirroring (default 2000)",
+    )
+    data.add_argument("--workers", type=_positive_int, default=2, help="worker processes (default 2)")
+    data.add_argument("--no-mirror", action="store_true", help="procedural: do not add left/right mirrors")
+    data.add_argument("--force", action="store_true", help="procedural: regenerate even if DIR is up to date")
+    data.add_argument("--humanml3d", metavar="PATH", help="HumanML3D directory (texts/, splits, index.csv)")
+    data.add_argument("--amass", metavar="PATH", help="AMASS root holding the .npz files index.csv points at")
+    data.add_argument(
+        "--strict", action="store_true", help="humanml3d: stop at the first bad item instead of skipping it"
+    )
+    data.add_argument("--quiet", action="store_true", help="no progress bar")
+    data.set_defaults(func=_data, data_command=None)
+    data_sub = data.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
+    show = data_sub.add_parser("show", help="log clips of a library to a rerun .rrd file with their captions")
+    show.add_argument("library", metavar="DIR", help="library directory")
+    show.add_argument("--clips", type=_positive_int, default=8, help="how many clips (default 8)")
+    show.add_argument("--out", required=True, metavar="FILE.rrd", help="recording to write")
+    show.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
+    show.add_argument("--seed", type=int, default=0, help="which clips are drawn (default 0)")
     return parser
 
 
@@ -82,8 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as err:
+    except ValueError as err:  # bad input: a message, not a traceback
         parser.exit(2, f"harness: error: {err}\n")
+    except KeyboardInterrupt:
+        parser.exit(130, "harness: interrupted (nothing half-written was kept)\n")
     return 0
 
 

@@ -1,0 +1,1 @@
+"""Text-annotated motions: clip type, procedural library, HumanML3D + AMASS loader."""

@@ -1,0 +1,1 @@
+"""The built-in procedural motion library: rig solvers, balance planning, families."""

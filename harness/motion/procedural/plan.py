@@ -1,0 +1,208 @@
+"""From a kinematic intent (feet, pelvis, upper body) to a balanced whole-body motion.
+
+A family describes *what* happens: where each foot is and whether it bears weight,
+the pelvis height and orientation, and the trunk / arm / head hinge angles. ``realise``
+makes it dynamically consistent and kinematically exact:
+
+1. the ZMP reference is the load-weighted centre of the supporting soles (a weight
+   shift onto the stance foot precedes every step because the loads say so);
+2. the CoM trajectory follows it by the cart-table model (``balance.plan_com_xy``),
+   ballistic in flight; jumps also prescribe the vertical CoM;
+3. the pelvis is moved until the whole-body CoM (all 24 bodies' masses) matches the
+   plan, with analytic leg IK keeping every planted foot exactly where it is, and the
+   pelvis lowered where a leg would otherwise over-extend.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import interp1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+from harness.motion.procedural.balance import plan_com_xy
+from harness.motion.procedural.rig import SIDES, leg_ik, rig, row, rpy_to_mat
+from harness.sim import rotations as rot
+from harness.sim.pose import qpos_to_local_rotations
+
+FPS = 30.0
+#: keep legs this fraction short of fully straight (the neutral pose is straight)
+REACH_MARGIN = 0.999
+
+
+@dataclass
+class FootTrack:
+    """One foot over T frames.
+
+    pos: (T, 3) ankle-origin target, world frame.
+    yaw: (T,) foot heading; pitch: (T,) foot pitch (positive: toes down).
+    contact: (T,) sole flat on the floor and able to bear weight.
+    load: (T,) share of the body weight on this foot (0..1; both feet sum to 1 in
+          stance, 0 in flight). Drives the ZMP reference.
+    """
+
+    pos: np.ndarray
+    yaw: np.ndarray
+    contact: np.ndarray
+    load: np.ndarray
+    pitch: np.ndarray | None = None
+    roll: np.ndarray | None = None
+
+    def mat(self) -> np.ndarray:
+        t = len(self.yaw)
+        zero = np.zeros(t)
+        pitch = zero if self.pitch is None else self.pitch
+        roll = zero if self.roll is None else self.roll
+        return rpy_to_mat(roll, pitch, self.yaw)
+
+
+@dataclass
+class Plan:
+    """Kinematic intent of one clip (T frames at 30 fps)."""
+
+    feet: dict[str, FootTrack]
+    pelvis_z: np.ndarray  # (T,) desired pelvis height (an upper bound: reach may lower it)
+    pelvis_rpy: np.ndarray  # (T, 3) roll, pitch, yaw of the pelvis
+    angles: np.ndarray  # (T, 23, 3) hinge angles; leg rows are replaced by IK
+    com_z: np.ndarray | None = None  # (T,) vertical CoM plan (jumps); else from pelvis_z
+    flight: np.ndarray | None = None  # (T,) bool: no foot on the ground
+    com_shift: np.ndarray | None = None  # (T, 2) extra CoM offset, heading frame (style)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.pelvis_z)
+
+    def time_scaled(self, factor: float) -> Plan:
+        """The same intent performed ``factor`` times slower (>1) or faster (<1).
+
+        Every trajectory is resampled in time before balancing, so the CoM plan of the
+        result is consistent with its new timing. Not for plans with flight phases
+        (a ballistic arc does not stretch).
+        """
+        if self.com_z is not None or (self.flight is not None and self.flight.any()):
+            raise ValueError("time_scaled: plans with flight phases cannot be time-scaled")
+        t_old = np.arange(self.num_frames) / FPS
+        n_new = int(round((self.num_frames - 1) * factor)) + 1
+        t_new = np.arange(n_new) / FPS / factor
+        f = interp1d(
+            t_old, np.arange(self.num_frames), bounds_error=False, fill_value=(0, self.num_frames - 1)
+        )
+        x = f(t_new)
+
+        def rs(a):
+            if a is None:
+                return None
+            return interp1d(np.arange(self.num_frames), np.asarray(a, dtype=np.float64), axis=0)(x)
+
+        feet = {
+            side: FootTrack(
+                pos=rs(tr.pos),
+                yaw=rs(tr.yaw),
+                contact=rs(tr.contact.astype(float)) > 0.5,
+                load=rs(tr.load),
+                pitch=rs(tr.pitch),
+                roll=rs(tr.roll),
+            )  # fmt: skip
+            for side, tr in self.feet.items()
+        }
+        for tr in feet.values():
+            tr.load = tr.load * tr.contact
+        return Plan(
+            feet=feet, pelvis_z=rs(self.pelvis_z), pelvis_rpy=rs(self.pelvis_rpy), angles=rs(self.angles),
+            com_z=None, flight=np.zeros(n_new, bool), com_shift=rs(self.com_shift), info=dict(self.info),
+        )  # fmt: skip
+
+
+def sole_centres(track: FootTrack, side: str) -> np.ndarray:
+    """(T, 2) world xy of the sole centre."""
+    r = rig()
+    c = r.sole_centre[side]
+    mats = track.mat()
+    return (track.pos + mats @ np.array([c[0], c[1], -r.ankle_height[side]]))[:, :2]
+
+
+def zmp_reference(plan: Plan) -> np.ndarray:
+    ref = np.zeros((plan.num_frames, 2))
+    total = np.zeros(plan.num_frames)
+    for side, track in plan.feet.items():
+        ref += track.load[:, None] * sole_centres(track, side)
+        total += track.load
+    return ref / np.maximum(total, 1e-9)[:, None]
+
+
+def _legs(pelvis_pos, pelvis_mat, plan: Plan, angles: np.ndarray) -> None:
+    for side in SIDES:
+        track = plan.feet[side]
+        hip, knee, ankle = leg_ik(side, pelvis_pos, pelvis_mat, track.pos, track.mat())
+        angles[:, row(f"{side}_Hip")] = hip
+        angles[:, row(f"{side}_Knee")] = knee
+        angles[:, row(f"{side}_Ankle")] = ankle
+        angles[:, row(f"{side}_Toe")] = 0.0
+
+
+def _reach_drop(pelvis_pos, pelvis_mat, plan: Plan) -> np.ndarray:
+    """(T,) how far the pelvis must come down so that no leg over-extends."""
+    r = rig()
+    drop = np.zeros(len(pelvis_pos))
+    for side in SIDES:
+        hip = pelvis_pos + np.einsum("tij,j->ti", pelvis_mat, r.hip_offset[side])
+        vec = plan.feet[side].pos - hip
+        d_max = np.linalg.norm(r.thigh[side] + r.shank[side]) * REACH_MARGIN
+        horiz2 = np.sum(vec[:, :2] ** 2, -1)
+        allowed = np.sqrt(np.maximum(d_max**2 - horiz2, 1e-6))
+        drop = np.maximum(drop, -vec[:, 2] - allowed)
+    return np.maximum(drop, 0.0)
+
+
+def realise(plan: Plan, iterations: int = 4) -> np.ndarray:
+    """Plan -> (T, 76) qpos of a balanced, foot-exact motion."""
+    r = rig()
+    t = plan.num_frames
+    flight = np.zeros(t, bool) if plan.flight is None else np.asarray(plan.flight, bool)
+    pelvis_mat = rpy_to_mat(plan.pelvis_rpy[:, 0], plan.pelvis_rpy[:, 1], plan.pelvis_rpy[:, 2])
+    pelvis_offset_z = r.pelvis_height - r.neutral_com[2]
+    com_z = plan.com_z if plan.com_z is not None else plan.pelvis_z - pelvis_offset_z
+    zmp = zmp_reference(plan)
+    if plan.com_shift is not None:
+        zmp = zmp + np.einsum("tij,tj->ti", rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2], plan.com_shift)
+    com_xy = plan_com_xy(zmp, com_z, flight, zmp[0], FPS)
+    plan.info["zmp_ref"] = zmp
+    plan.info["com_plan"] = np.c_[com_xy, com_z]
+
+    angles = plan.angles.copy()
+    # first guess: the pelvis sits over the CoM as in the neutral pose
+    neutral_off = r.neutral_qpos[:2] - r.neutral_com[:2]
+    pelvis = np.c_[
+        com_xy + np.einsum("tij,j->ti", rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2], neutral_off),
+        plan.pelvis_z,
+    ]
+    if plan.com_z is not None:
+        pelvis[:, 2] = com_z + pelvis_offset_z
+    for _ in range(iterations):
+        drop = _reach_drop(pelvis, pelvis_mat, plan)
+        if drop.any():  # smooth, but never less than needed nearby
+            drop = gaussian_filter1d(maximum_filter1d(drop, size=9), sigma=2.0, mode="nearest")
+            pelvis[:, 2] -= drop * 1.02
+        _legs(pelvis, pelvis_mat, plan, angles)
+        qpos = _assemble(pelvis, pelvis_mat, angles)
+        root, local = qpos_to_local_rotations(qpos)
+        pos, mats = r.kin.forward(root, local)
+        com = r.kin.center_of_mass(pos, mats)
+        pelvis[:, :2] += com_xy - com[:, :2]
+        if plan.com_z is not None:
+            pelvis[:, 2] += com_z - com[:, 2]
+    drop = _reach_drop(pelvis, pelvis_mat, plan)
+    pelvis[:, 2] -= drop
+    _legs(pelvis, pelvis_mat, plan, angles)
+    return _assemble(pelvis, pelvis_mat, angles)
+
+
+def _assemble(pelvis, pelvis_mat, angles) -> np.ndarray:
+    t = len(pelvis)
+    qpos = np.zeros((t, 76))
+    qpos[:, :3] = pelvis
+    qpos[:, 3:7] = rot.mat_to_quat(pelvis_mat)
+    qpos[:, 7:] = angles.reshape(t, 69)
+    return qpos

@@ -1,0 +1,165 @@
+"""Rig constants and analytic limb solvers for procedural motions, vectorised over frames.
+
+Angles are the simulator's hinge angles (intrinsic XYZ Euler per body), so a pose is a
+(T, 23, 3) array ``A`` with ``A[:, row(name)]`` the three hinges of that body.
+Directions are given in the parent body's frame at rest (x forward, y left, z up).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from harness.motion.kinematics import Kinematics
+from harness.sim import rotations as rot
+from harness.sim import skeleton as sk
+from harness.sim.model import build_model
+from harness.sim.pose import neutral_qpos, qpos_to_local_rotations
+
+SIDES = ("L", "R")
+
+
+def row(name: str) -> int:
+    """Row of body ``name`` in a (T, 23, 3) joint-angle array."""
+    return sk.BODY_INDEX[name] - 1
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@functools.lru_cache(maxsize=1)
+def rig() -> Rig:
+    return Rig()
+
+
+class Rig:
+    """Constants of the default humanoid needed to build poses."""
+
+    def __init__(self):
+        self.model = build_model()
+        self.kin = Kinematics(self.model)
+        self.neutral_qpos = neutral_qpos(self.model)
+        root, local = qpos_to_local_rotations(self.neutral_qpos[None])
+        pos, mats = self.kin.forward(root, local)
+        self.neutral_pos = pos[0]
+        self.neutral_angles = self.neutral_qpos[7:].reshape(sk.NUM_JOINTS, 3).copy()
+        off = self.kin.offsets
+        self.hip_offset = {s: off[sk.BODY_INDEX[f"{s}_Hip"]] for s in SIDES}  # pelvis frame
+        self.thigh = {s: off[sk.BODY_INDEX[f"{s}_Knee"]] for s in SIDES}  # hip frame
+        self.shank = {s: off[sk.BODY_INDEX[f"{s}_Ankle"]] for s in SIDES}  # knee frame
+        # height of the ankle origin above the sole when the foot is flat
+        low = self.kin.lowest_per_body(pos, mats)[0]
+        self.ankle_height = {
+            s: float(pos[0, sk.BODY_INDEX[f"{s}_Ankle"], 2] - low[sk.BODY_INDEX[f"{s}_Ankle"]]) for s in SIDES
+        }
+        # sole centre relative to the ankle origin, foot frame (for ZMP / support)
+        self.sole_centre = {}
+        self.sole_half = {}
+        for s in SIDES:
+            a, t = sk.BODY_INDEX[f"{s}_Ankle"], sk.BODY_INDEX[f"{s}_Toe"]
+            (_, ha, ca), (_, ht, ct) = sk.BODIES[a].geom, sk.BODIES[t].geom
+            x_min = ca[0] - ha[0]
+            x_max = off[t][0] + ct[0] + ht[0]
+            self.sole_centre[s] = np.array([(x_min + x_max) / 2, ca[1], 0.0])
+            self.sole_half[s] = np.array([(x_max - x_min) / 2, ha[1]])
+        self.neutral_ankle = {s: pos[0, sk.BODY_INDEX[f"{s}_Ankle"]].copy() for s in SIDES}
+        self.neutral_com = self.kin.center_of_mass(pos, mats)[0]
+        self.pelvis_height = float(self.neutral_qpos[2])
+        self.leg_reach = {
+            s: float(np.linalg.norm(self.thigh[s]) + np.linalg.norm(self.shank[s])) for s in SIDES
+        }
+
+
+def leg_ik(
+    side: str,
+    pelvis_pos: np.ndarray,
+    pelvis_mat: np.ndarray,
+    ankle_pos: np.ndarray,
+    foot_mat: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hip, knee and ankle hinge angles that put the ankle at ``ankle_pos`` with ``foot_mat``.
+
+    Args: pelvis (T, 3), (T, 3, 3); ankle target (T, 3) world; foot orientation (T, 3, 3).
+    Returns (hip (T, 3), knee (T, 3), ankle (T, 3)) Euler XYZ angles. The knee bends
+    about its y axis only; the swivel of the leg keeps the knee pointing along the
+    foot's forward direction. Out-of-reach targets give a straight leg toward them.
+    """
+    r = rig()
+    t, s = r.thigh[side], r.shank[side]
+    hip_world = pelvis_pos + np.einsum("tij,j->ti", pelvis_mat, r.hip_offset[side])
+    v = np.einsum("tji,tj->ti", pelvis_mat, ankle_pos - hip_world)  # pelvis frame
+    d2 = np.sum(v * v, axis=-1)
+    alpha = t[0] * s[0] + t[2] * s[2]
+    beta = t[0] * s[2] - t[2] * s[0]
+    gamma = t[1] * s[1]
+    e = (d2 - t @ t - s @ s) / 2 - gamma
+    rho = np.hypot(alpha, beta)
+    knee = np.arctan2(beta, alpha) + np.arccos(np.clip(e / rho, -1.0, 1.0))
+    knee = np.maximum(knee, 0.0)
+    c, sn = np.cos(knee), np.sin(knee)
+    shank_rot = np.stack([s[0] * c + s[2] * sn, np.full_like(c, s[1]), -s[0] * sn + s[2] * c], -1)
+    v0 = t + shank_rot  # leg vector in the hip frame at zero hip rotation
+    fwd = np.einsum("tji,tj->ti", pelvis_mat, foot_mat[..., :, 0])  # foot forward, pelvis frame
+
+    def frame(a, b):
+        a = _unit(a)
+        b = _unit(b - np.sum(b * a, -1, keepdims=True) * a)
+        return np.stack([a, b, np.cross(a, b)], -1)
+
+    f0 = frame(v0, np.broadcast_to([1.0, 0.0, 0.0], v0.shape))
+    f1 = frame(v, fwd)
+    hip_mat = f1 @ np.swapaxes(f0, -1, -2)
+    knee_mat = rot.euler_xyz_to_mat(np.stack([np.zeros_like(knee), knee, np.zeros_like(knee)], -1))
+    shin_world = pelvis_mat @ hip_mat @ knee_mat
+    ankle_mat = np.swapaxes(shin_world, -1, -2) @ foot_mat
+    zeros = np.zeros_like(knee)
+    return (
+        rot.mat_to_euler_xyz(hip_mat),
+        np.stack([zeros, knee, zeros], -1),
+        rot.mat_to_euler_xyz(ankle_mat),
+    )
+
+
+def arm_angles(
+    side: str, upper: np.ndarray, fore: np.ndarray, hint: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Shoulder and elbow hinge angles pointing the upper arm along ``upper`` and the
+    forearm along ``fore`` (both (T, 3), thorax frame, need not be unit).
+
+    The elbow flexes about its local z axis; ``hint`` (T, 3) is the bend direction
+    used when the arm is straight (default: forward).
+    Returns (shoulder (T, 3), elbow (T, 3)).
+    """
+    u = _unit(np.asarray(upper, dtype=np.float64))
+    f = _unit(np.asarray(fore, dtype=np.float64))
+    if hint is None:
+        hint = np.broadcast_to([1.0, 0.0, 0.0], u.shape)
+    cosang = np.clip(np.sum(u * f, -1), -1.0, 1.0)
+    w = f - cosang[..., None] * u
+    wn = np.linalg.norm(w, axis=-1, keepdims=True)
+    h = hint - np.sum(hint * u, -1, keepdims=True) * u
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-9)
+    w = np.where(wn > 1e-4, w / np.maximum(wn, 1e-12), h)
+    angle = np.arccos(cosang)
+    if side == "L":  # rest direction +y, flexion = negative z rotation bends toward local x
+        y_axis, flex = u, -angle
+    else:  # rest direction -y, flexion = positive z rotation
+        y_axis, flex = -u, angle
+    z_axis = np.cross(w, y_axis)
+    shoulder = np.stack([w, y_axis, z_axis], -1)
+    zeros = np.zeros_like(flex)
+    return rot.mat_to_euler_xyz(shoulder), np.stack([zeros, zeros, flex], -1)
+
+
+def yaw_rotation(yaw: np.ndarray) -> np.ndarray:
+    return rot.yaw_mat(yaw)
+
+
+def rpy_to_mat(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """World rotation = Rz(yaw) Ry(pitch) Rx(roll), (T,) each -> (T, 3, 3)."""
+    zeros = np.zeros_like(roll)
+    rx = rot.euler_xyz_to_mat(np.stack([roll, zeros, zeros], -1))
+    ry = rot.euler_xyz_to_mat(np.stack([zeros, pitch, zeros], -1))
+    return rot.yaw_mat(yaw) @ ry @ rx

@@ -1,0 +1,127 @@
+import json
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from harness.motion.clip import MotionClip
+from harness.motion.library import LibraryConfig, build_clip, canonical, plan_jobs
+from harness.motion.procedural.families import FAMILIES
+from harness.motion.quality import ClipMeter
+from harness.sim.pose import neutral_qpos
+
+LOCOMOTION = {"walk_forward", "walk_backward", "walk_turn", "side_step", "march_in_place", "jog",
+              "jump_in_place", "jump_forward", "hop_one_foot", "turn_in_place"}  # fmt: skip
+IN_PLACE = {"wave_one_hand", "wave_both_hands", "raise_one_arm", "raise_both_arms", "clap", "punch", "kick",
+            "squat", "lunge", "bow", "touch_toes", "arm_circles", "stretch_up", "stand_one_leg", "sway",
+            "look_around"}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def meter(model):
+    return ClipMeter(model)
+
+
+@pytest.fixture(scope="module")
+def one_per_family():
+    """One generated clip per family (the first job of each)."""
+    cfg = LibraryConfig(clips=len(FAMILIES))
+    return {job.family: build_clip(job, cfg) for job in plan_jobs(cfg)}
+
+
+def test_families_cover_the_paper_commands():
+    assert len(FAMILIES) >= 24
+    assert LOCOMOTION | IN_PLACE <= set(FAMILIES)
+    assert any(f.kind == "composition" for f in FAMILIES.values())
+    for fam in FAMILIES.values():
+        assert fam.combinations(), fam.name
+
+
+def test_every_family_is_plausible(one_per_family, meter, model):
+    neutral = neutral_qpos(model)
+    for name, clip in one_per_family.items():
+        assert 2.0 <= clip.duration <= 10.0, (name, clip.duration)
+        assert len(clip.captions) >= 3 and len(set(clip.captions)) == len(clip.captions), name
+        q0 = clip.to_qpos()[0]
+        # starts near the env's neutral standing pose
+        assert abs(q0[2] - neutral[2]) < 0.03, name
+        assert np.abs(q0[7:] - neutral[7:]).max() < 0.15, name
+        m = meter.measure(clip)
+        assert m["foot_skate_mm"] <= 10.0, (name, m)
+        assert m["penetration_mm"] <= 5.0 and m["max_penetration_mm"] <= 5.0, (name, m)
+        assert m["range_violation_frames"] == 0, (name, m)
+        assert m["zmp_frames"] > 0 and m["zmp_inside"] / m["zmp_frames"] >= 0.9, (name, m)
+
+
+def test_walking_is_dynamically_consistent(one_per_family, meter):
+    """ZMP of the whole-body CoM stays inside the support polygon, with weight shift."""
+    m = meter.measure(one_per_family["walk_forward"], zmp_stride=1)
+    assert m["zmp_inside"] / m["zmp_frames"] >= 0.97
+    assert m["zmp_margin_mm"] > 20.0
+
+
+def test_parameters_change_motion_and_caption():
+    cfg = LibraryConfig()
+    fam = FAMILIES["wave_one_hand"]
+    base = {"side": "R", "reps": 2, "height": "high", "tempo": "normal"}
+    from harness.motion.library import _Job
+
+    def make(**kw):
+        p = dict(base, **kw)
+        return build_clip(_Job(0, fam.name, tuple(sorted(p.items())), 0, "train", 7), cfg)
+
+    two, four = make(), make(reps=4)
+    assert four.num_frames > two.num_frames
+    assert any("twice" in c or "2" in c for c in fam.templates(base))
+    assert any("four times" in c for c in fam.templates(dict(base, reps=4)))
+    left = make(side="L")
+    assert all("right" not in c for c in left.captions)
+    assert not np.allclose(left.to_qpos()[:, 7:], two.to_qpos()[:, 7:])
+    slow = make(tempo="slow")
+    assert slow.num_frames > two.num_frames
+
+
+def test_generation_is_deterministic():
+    cfg = LibraryConfig(clips=10, seed=3)
+    jobs = plan_jobs(cfg)
+    a = [build_clip(j, cfg) for j in jobs[:3]]
+    b = [build_clip(j, cfg) for j in jobs[:3]]
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.to_qpos(), y.to_qpos())
+        assert x.captions == y.captions
+    other = [
+        build_clip(j, LibraryConfig(clips=10, seed=4)) for j in plan_jobs(LibraryConfig(clips=10, seed=4))[:3]
+    ]
+    assert any(not np.array_equal(x.to_qpos(), y.to_qpos()) for x, y in zip(a, other, strict=True))
+
+
+def test_no_parameter_combination_in_two_splits():
+    jobs = plan_jobs(LibraryConfig())
+    seen = defaultdict(set)
+    for j in jobs:
+        seen[(j.family, canonical(dict(j.params)))].add(j.split)
+    assert all(len(s) == 1 for s in seen.values())
+    splits = {j.split for j in jobs}
+    assert splits == {"train", "val", "test"}
+    # side twins share a split: wave left 3x high slow and wave right 3x high slow
+    by_params = {(j.family, json.dumps(dict(j.params), sort_keys=True)): j.split for j in jobs}
+    p = {"side": "L", "reps": 3, "height": "high", "tempo": "slow"}
+    q = dict(p, side="R")
+    assert (
+        by_params[("wave_one_hand", json.dumps(p, sort_keys=True))]
+        == by_params[("wave_one_hand", json.dumps(q, sort_keys=True))]
+    )
+    # every family has training data; the default size is about 2000 source clips
+    assert {j.family for j in jobs if j.split == "train"} == set(FAMILIES)
+    assert len(jobs) == 2000
+
+
+def test_mirrored_clip_keeps_split_and_swaps_words(one_per_family):
+    clip = one_per_family["wave_one_hand"]
+    m = clip.mirrored()
+    assert m.split == clip.split and m.family == clip.family and m.params["mirrored"]
+    side = clip.params["side"]
+    word, other = ("left", "right") if side == "L" else ("right", "left")
+    assert any(word in c for c in clip.captions)
+    assert all(word not in c for c in m.captions) and any(other in c for c in m.captions)
+    assert isinstance(m, MotionClip) and m.clip_id == "M" + clip.clip_id
