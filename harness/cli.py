@@ -67,6 +67,36 @@ def _data(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_sets(items: list[str]) -> dict:
+    """``key=value`` overrides; values parsed as JSON when they can be (numbers, booleans)."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def _collect(args: argparse.Namespace) -> int:
+    # one BLAS thread per process: the worker processes already use every core
+    import os
+
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from harness.expert.commands import run_collect
+
+    summary = run_collect(
+        args.motions, args.out, workers=args.workers, noisy=args.noisy, noise_std=args.noise_std, seed=args.seed,
+        expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
+    )  # fmt: skip
+    print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
+    return 0
+
+
 def _sim_xml(args: argparse.Namespace) -> int:
     from harness.sim.model import SimConfig, humanoid_xml
 
@@ -150,6 +180,35 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--out", required=True, metavar="FILE.rrd", help="recording to write")
     show.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
     show.add_argument("--seed", type=int, default=0, help="which clips are drawn (default 0)")
+
+    col = sub.add_parser(
+        "collect",
+        help="track a motion library in physics: the state-action-text dataset (Phys-GT)",
+        description="Roll out every clip of a motion library with the tracking expert: one clean "
+        "rollout (Phys-GT) and K noisy ones per clip (noise on the executed PD targets, the clean "
+        "action recorded). Finished episodes are kept on disk, so an interrupted run resumes where "
+        "it stopped; the consolidated dataset (states/actions/body positions as .npy, episodes.parquet, "
+        "stats.json, manifest.json) and summary.json are written at the end.",
+    )
+    col.add_argument("--motions", required=True, metavar="DIR", help="motion library (from `harness data`)")
+    col.add_argument("--out", required=True, metavar="DIR2", help="dataset directory")
+    col.add_argument("--workers", type=_positive_int, default=2, help="worker processes (default 2)")
+    col.add_argument("--noisy", type=int, default=2, metavar="K", help="noisy rollouts per clip (default 2)")
+    col.add_argument(
+        "--noise-std", type=float, default=0.01, metavar="RAD", help="action noise std (default 0.01 rad)"
+    )
+    col.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    col.add_argument(
+        "--expert", default="id_tracker", help="expert plugin (entry-point group harness.experts)"
+    )
+    col.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="expert config override (repeatable)"
+    )
+    col.add_argument(
+        "--clips", type=_positive_int, default=None, metavar="N", help="only the first N clips (quick runs)"
+    )
+    col.add_argument("--quiet", action="store_true", help="no progress bar")
+    col.set_defaults(func=_collect)
     return parser
 
 

@@ -50,6 +50,8 @@ def test_every_family_is_plausible(one_per_family, meter, model):
         assert m["foot_skate_mm"] <= 10.0, (name, m)
         assert m["penetration_mm"] <= 5.0 and m["max_penetration_mm"] <= 5.0, (name, m)
         assert m["range_violation_frames"] == 0, (name, m)
+        # no Euler flip or gimbal-lock spin of a hinge triple (a punch peaks near 20 rad/s)
+        assert m["max_hinge_speed"] < 25.0, (name, m)
         assert m["zmp_frames"] > 0 and m["zmp_inside"] / m["zmp_frames"] >= 0.9, (name, m)
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from harness.sim import rotations as rot
 from harness.sim import skeleton as sk
-from harness.sim.pose import NQ, local_rotations_to_qpos, qpos_to_local_rotations
+from harness.sim.pose import NQ, local_rotations_to_qpos, qpos_to_local_rotations, qvel_from_qpos
 
 FPS = 30.0
 
@@ -97,11 +97,14 @@ class MotionClip:
     def to_qpos(self) -> np.ndarray:
         """(T, 76) simulator generalized positions.
 
-        Hinge angles are the intrinsic XYZ Euler angles of each local rotation,
-        unwrapped over time so that a rotation crossing +-pi does not jump by 2 pi.
+        Hinge angles are the intrinsic XYZ Euler angles of each local rotation, made
+        continuous in time (``rotations.euler_xyz_continuous``: the decomposition
+        closest to the previous frame, then unwrapped), so that a knee bending past
+        90 degrees or a rotation crossing +-pi does not jump.
         """
         qpos = local_rotations_to_qpos(self.root_pos, self.local_rotations())
-        qpos[:, 7:] = np.unwrap(qpos[:, 7:], axis=0)
+        angles = qpos[:, 7:].reshape(-1, sk.NUM_JOINTS, 3)
+        qpos[:, 7:] = rot.euler_xyz_continuous(angles).reshape(-1, sk.NUM_DOFS)
         # keep quaternion sign continuous (q and -q are the same rotation)
         quat = qpos[:, 3:7]
         flips = np.cumprod(np.where(np.sum(quat[1:] * quat[:-1], axis=-1) < 0, -1.0, 1.0))
@@ -113,15 +116,7 @@ class MotionClip:
 
         Frame t gets the central difference of frames t-1 and t+1 (one-sided at the ends).
         """
-        qpos = self.to_qpos()
-        t = self.num_frames
-        prev = np.r_[0, np.arange(t - 1)]
-        nxt = np.r_[np.arange(1, t), t - 1]
-        qvel = np.zeros((t, model.nv))
-        for i in range(t):
-            dt = (nxt[i] - prev[i]) / self.fps
-            mujoco.mj_differentiatePos(model, qvel[i], dt, qpos[prev[i]], qpos[nxt[i]])
-        return qvel
+        return qvel_from_qpos(model, self.to_qpos(), self.fps)
 
     @classmethod
     def from_qpos(cls, clip_id: str, qpos: np.ndarray, captions: list[str], **meta) -> MotionClip:

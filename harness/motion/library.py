@@ -223,6 +223,7 @@ def summarise(clips: list[MotionClip], measures: list[dict], mirror: bool) -> di
         ),
         "penetration_mm": round(sum(m["penetration_mm"] * m["frames"] for m in measures) / max(frames, 1), 4),
         "max_penetration_mm": round(max((m["max_penetration_mm"] for m in measures), default=0.0), 4),
+        "max_hinge_speed_rad_s": round(max((m["max_hinge_speed"] for m in measures), default=0.0), 2),
         "range_violation_frame_fraction": round(
             sum(m["range_violation_frames"] for m in measures) / max(frames, 1), 5
         ),

@@ -60,6 +60,8 @@ class ClipMeter:
         per_body = self.kin.lowest_per_body(pos, mats)
         skate, skate_frames = foot_skate(per_body, pos)
         qpos = clip.to_qpos()
+        # hinge speeds: large values flag Euler-angle flips or gimbal lock of three hinges
+        hinge_speed = np.abs(np.diff(qpos[:, 7:], axis=0)).max() * clip.fps if clip.num_frames > 1 else 0.0
         angles = qpos[:, 7 + _RANGE_IDX]
         out_of_range = (angles < _RANGE_LO) | (angles > _RANGE_HI)
         inside, evaluated, margins = self._zmp(pos, mats, gx, gm, clip.fps, zmp_stride)
@@ -70,6 +72,7 @@ class ClipMeter:
             "penetration_mm": penetration(lowest),
             "max_penetration_mm": max_penetration(lowest),
             "range_violation_frames": int(out_of_range.any(axis=1).sum()),
+            "max_hinge_speed": float(hinge_speed),
             "zmp_inside": inside,
             "zmp_frames": evaluated,
             "zmp_margin_mm": float(np.mean(margins) * 1000) if margins else 0.0,

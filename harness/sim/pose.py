@@ -46,6 +46,22 @@ def local_rotations_to_qpos(root_pos: np.ndarray, local_rot: np.ndarray) -> np.n
     return np.concatenate([root_pos, quat, flat], axis=-1)
 
 
+def qvel_from_qpos(model: mujoco.MjModel, qpos: np.ndarray, fps: float) -> np.ndarray:
+    """(T, 76) positions sampled at ``fps`` -> (T, 75) velocities by ``mj_differentiatePos``.
+
+    Frame t gets the central difference of frames t-1 and t+1 (one-sided at the ends).
+    """
+    t = len(qpos)
+    qvel = np.zeros((t, model.nv))
+    if t < 2:
+        return qvel
+    prev = np.r_[0, np.arange(t - 1)]
+    nxt = np.r_[np.arange(1, t), t - 1]
+    for i in range(t):
+        mujoco.mj_differentiatePos(model, qvel[i], (nxt[i] - prev[i]) / fps, qpos[prev[i]], qpos[nxt[i]])
+    return qvel
+
+
 def neutral_joint_angles() -> np.ndarray:
     """(69,) hinge angles of the neutral pose: SMPL rest pose with the arms lowered."""
     angles = np.zeros((sk.NUM_JOINTS, 3))

@@ -131,6 +131,33 @@ def mat_to_euler_xyz(m: np.ndarray) -> np.ndarray:
     return np.stack([a, b, c], axis=-1)
 
 
+def euler_xyz_continuous(e: np.ndarray) -> np.ndarray:
+    """Make a (T, ..., 3) sequence of XYZ Euler angles continuous in time.
+
+    Every rotation has two XYZ decompositions, (a, b, c) and (a + pi, pi - b, c + pi);
+    ``mat_to_euler_xyz`` always returns the one with |b| <= pi/2, which flips when a
+    joint bends past 90 degrees about its middle axis (a deep knee bend). Frame by
+    frame this picks the decomposition closest to the previous frame (the first frame:
+    the one with the smaller angles), then unwraps 2 pi jumps.
+    """
+    e = np.asarray(e, dtype=np.float64)
+    alt = e + np.array([np.pi, 0.0, np.pi])
+    alt[..., 1] = np.pi - e[..., 1]
+    alt = (alt + np.pi) % (2 * np.pi) - np.pi
+    out = np.empty_like(e)
+
+    def wrapped_dist(x, y):
+        d = (x - y + np.pi) % (2 * np.pi) - np.pi
+        return np.abs(d).sum(-1)
+
+    first_alt = np.abs(alt[0]).max(-1) < np.abs(e[0]).max(-1)
+    out[0] = np.where(first_alt[..., None], alt[0], e[0])
+    for t in range(1, len(e)):
+        use_alt = wrapped_dist(alt[t], out[t - 1]) < wrapped_dist(e[t], out[t - 1])
+        out[t] = np.where(use_alt[..., None], alt[t], e[t])
+    return np.unwrap(out, axis=0)
+
+
 def axis_angle_to_mat(aa: np.ndarray) -> np.ndarray:
     """Rotation vectors (..., 3) (axis * angle, radians) -> (..., 3, 3) by Rodrigues."""
     theta = np.linalg.norm(aa, axis=-1, keepdims=True)

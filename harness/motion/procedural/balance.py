@@ -107,3 +107,35 @@ def cart_table_zmp(com: np.ndarray, fps: float) -> np.ndarray:
     acc[0], acc[-1] = acc[1], acc[-2]
     denom = G + acc[:, 2:3]
     return com[:, :2] - com[:, 2:3] * acc[:, :2] / np.where(np.abs(denom) < 1e-6, 1e-6, denom)
+
+
+def multibody_zmp(model, qpos: np.ndarray, fps: float, data=None) -> tuple[np.ndarray, np.ndarray]:
+    """The true ZMP of a motion: (T, 2) floor point where the contact wrench that the
+    whole multibody motion needs (``mj_inverse`` on the unactuated root) has no
+    horizontal moment, and (T,) the vertical contact force it needs (N).
+
+    Unlike the cart-table ZMP this includes the angular momentum of swinging limbs.
+    """
+    import mujoco
+
+    from harness.sim.pose import qvel_from_qpos
+    from harness.sim.rotations import quat_to_mat
+
+    data = data or mujoco.MjData(model)
+    qvel = qvel_from_qpos(model, qpos, fps)
+    qacc = np.gradient(qvel, 1.0 / fps, axis=0)
+    zmp = np.zeros((len(qpos), 2))
+    fz = np.zeros(len(qpos))
+    for t in range(len(qpos)):
+        data.qpos[:], data.qvel[:], data.qacc[:] = qpos[t], qvel[t], qacc[t]
+        mujoco.mj_inverse(model, data)
+        force = data.qfrc_inverse[:3]
+        torque = quat_to_mat(qpos[t, 3:7]) @ data.qfrc_inverse[3:6]  # free joint: body-frame torque
+        root = qpos[t, :3]
+        fz[t] = force[2]
+        if force[2] > 1e-6:
+            zmp[t, 0] = root[0] - (torque[1] + root[2] * force[0]) / force[2]
+            zmp[t, 1] = root[1] - (root[2] * force[1] - torque[0]) / force[2]
+        else:
+            zmp[t] = root[:2]
+    return zmp, fz

@@ -39,6 +39,22 @@ def _unit(v):
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
 
 
+def slerp_dirs(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Great-circle interpolation of unit directions (T, 3) by weights (T, 1).
+
+    Linear blending of opposite-ish directions passes near zero length (an arm going
+    from hanging down to pointing up would swing wildly); slerp keeps a steady arc.
+    """
+    a, b = _unit(a), _unit(b)
+    cos = np.clip(np.sum(a * b, -1, keepdims=True), -1.0, 1.0)
+    ang = np.arccos(cos)
+    sin = np.sin(ang)
+    small = sin < 1e-6
+    wa = np.where(small, 1 - w, np.sin((1 - w) * ang) / np.where(small, 1.0, sin))
+    wb = np.where(small, w, np.sin(w * ang) / np.where(small, 1.0, sin))
+    return _unit(wa * a + wb * b)
+
+
 def lateral(side: str, az_from_side: float = 0.0, el: float = 0.0) -> np.ndarray:
     """Direction pointing out of ``side`` rotated forward by az_from_side degrees."""
     return direction(_SIGN[side] * (90.0 - az_from_side), el)
@@ -65,6 +81,7 @@ class Builder:
         self.com_shift = np.zeros((self.T, 2))
         self.flights: list[tuple[float, float]] = []
         self.flight_crouch = 0.12  # crouch depth before / after flights (jumps)
+        self.walk_dip = 0.035
         neutral = {s: lateral(s, 0.0, -80.0) for s in SIDES}
         self.upper = {s: np.tile(neutral[s], (self.T, 1)) for s in SIDES}
         self.fore = {s: np.tile(neutral[s], (self.T, 1)) for s in SIDES}
@@ -79,8 +96,8 @@ class Builder:
         w = window(self.t, t0, t1, rise)[:, None]
         up = np.broadcast_to(upper, (self.T, 3))
         fo = np.broadcast_to(fore, (self.T, 3))
-        self.upper[side] = _unit((1 - w) * self.upper[side] + w * up)
-        self.fore[side] = _unit((1 - w) * self.fore[side] + w * fo)
+        self.upper[side] = slerp_dirs(self.upper[side], up, w)
+        self.fore[side] = slerp_dirs(self.fore[side], fo, w)
 
     def osc(self, t0, t1, reps, phase=0.0):
         """(T,) cosine oscillation with ``reps`` full cycles inside [t0, t1], 0 outside."""
@@ -144,7 +161,7 @@ class Builder:
         self.heading = heading
         end = tt - t_ds
         # knees stay slightly bent while walking
-        self.pelvis_dz -= 0.035 * window(self.t, t0 - 0.3, end + 0.3, 0.4)
+        self.pelvis_dz -= self.walk_dip * window(self.t, t0 - 0.3, end + 0.3, 0.4)
         self._arm_swing(t0, end, t_swing + t_ds, first, amp=18.0 if abs(step_len) > 0.05 else 8.0)
         return end
 
@@ -316,8 +333,7 @@ class Builder:
             inv = np.swapaxes(thorax, -1, -2)
             up = np.einsum("tij,tj->ti", inv, self.upper[side])
             fo = np.einsum("tij,tj->ti", inv, self.fore[side])
-            hint = np.einsum("tij,j->ti", inv, np.array([1.0, 0.0, -0.3]))
-            shoulder, elbow = arm_angles(side, up, fo, hint)
+            shoulder, elbow = arm_angles(side, up, fo)
             angles[:, row(f"{side}_Shoulder")] = shoulder
             angles[:, row(f"{side}_Elbow")] = elbow
             angles[:, row(f"{side}_Wrist")] = self.wrist[side]

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from harness.motion.captions import number_word, times_word
-from harness.motion.procedural.builder import Builder, direction, lateral
+from harness.motion.procedural.builder import Builder, direction, lateral, slerp_dirs
 
 SUBJECTS = ["a person", "a person", "someone", "a man", "a woman", "the person", "a human", "somebody"]
 
@@ -269,15 +269,17 @@ def hop_one_foot(p, rng):
 
 
 # ====================================================================== in place
-_HEIGHT = {"high": 55.0, "low": 20.0}
+_HEIGHT = {"high": 35.0, "low": 5.0}
 
 
 def _wave(b: Builder, side: str, t0: float, reps: int, height: str, period: float = 0.55) -> float:
+    """Upper arm out in front of the shoulder, forearm up, the hand swinging sideways
+    (the forward wave keeps the shoulder hinges away from gimbal lock, see arm_angles)."""
     raise_t, t_end = 0.6, t0 + 0.6 + reps * period
     sign = 1.0 if side == "L" else -1.0
-    up = lateral(side, 25, _HEIGHT[height])
-    phi = np.radians(25.0) + np.radians(22.0) * b.osc(t0 + raise_t, t_end, reps)
-    fore = np.stack([np.full_like(phi, 0.15), sign * np.sin(phi), np.cos(phi)], -1)
+    up = direction(sign * 40.0, _HEIGHT[height])
+    phi = np.radians(12.0) + np.radians(22.0) * b.osc(t0 + raise_t, t_end, reps)
+    fore = np.stack([np.full_like(phi, 0.25), sign * np.sin(phi), np.cos(phi)], -1)
     b.set_arm(side, t0, t_end + 0.6, up, fore, rise=raise_t)
     return t_end + 0.6
 
@@ -377,9 +379,9 @@ def clap(p, rng):
             # hands just meet at the midline when together (open_ = 0)
             up = direction(sign * 25.0, -30.0)
             fore = direction(sign * (-50.0 + 60.0 * open_), 10.0)
-        else:
-            up = direction(sign * 60.0, 60.0)
-            fore = direction(sign * (-60.0 + 80.0 * open_), 75.0)
+        else:  # elbows clearly bent so that the flexion plane is well defined
+            up = direction(sign * 45.0, 45.0)
+            fore = direction(sign * (-60.0 + 70.0 * open_), 60.0)
         b.set_arm(s, t0, t1 + 0.6, up, fore, rise=0.6)
     return b
 
@@ -407,8 +409,8 @@ def punch(p, rng):
         pulse = np.maximum(pulse, _pulse(b.t, t0 + k * period, 0.4))
     strike = direction(-sign * 6.0, 8.0)
     w = pulse[:, None]
-    b.upper[side] = _unit((1 - w) * b.upper[side] + w * strike)
-    b.fore[side] = _unit((1 - w) * b.fore[side] + w * strike)
+    b.upper[side] = slerp_dirs(b.upper[side], np.broadcast_to(strike, (b.T, 3)), w)
+    b.fore[side] = slerp_dirs(b.fore[side], np.broadcast_to(strike, (b.T, 3)), w)
     b.trunk[:, 2] += -sign * 0.25 * pulse  # the shoulder drives the punch
     return b
 
@@ -437,7 +439,7 @@ def kick(p, rng):
     dur_k = 1.0 * b_jitter(rng, 0.1)
     t0 = 1.0
     b = Builder(t0 + p["reps"] * (dur_k + 0.9) + 0.8, rng)
-    via = (0.42, 0.0, 0.22) if p["height"] == "low" else (0.45, 0.0, 0.42)
+    via = (0.4, 0.0, 0.18) if p["height"] == "low" else (0.45, 0.0, 0.3)
     for k in range(p["reps"]):
         tk = t0 + k * (dur_k + 0.9)
         b.lift_foot(p["side"], tk, tk + dur_k, via=via, rise=0.4, pitch=0.5)
@@ -458,7 +460,9 @@ def kick(p, rng):
 def squat(p, rng):
     per = 2.0 * b_jitter(rng, 0.1)
     b = Builder(0.5 + p["reps"] * per + 0.6, rng)
-    depth = (0.2 if p["depth"] == "half" else 0.34) * b_jitter(rng, 0.08)
+    # the deep squat stops short of 90 degrees of hip flexion, where the hip's three
+    # hinges lock (arm_angles explains the same for the shoulder)
+    depth = (0.18 if p["depth"] == "half" else 0.25) * b_jitter(rng, 0.05)
     for k in range(p["reps"]):
         t0 = 0.5 + k * per
         b.crouch(t0, t0 + per, depth, rise=per * 0.45)
@@ -702,8 +706,8 @@ def turn_then_walk(p, rng):
         ], tempo=False)  # fmt: skip
 def squat_then_jump(p, rng):
     b = Builder(0.5 + 2.2 + 1.2 + p["reps"] * 1.6 + 0.9, rng)
-    b.crouch(0.5, 2.5, 0.3, rise=0.9)
-    b.bend(0.5, 2.5, trunk_pitch=0.4, pelvis_pitch=0.35, rise=0.9)
+    b.crouch(0.5, 2.5, 0.24, rise=0.9)
+    b.bend(0.5, 2.5, trunk_pitch=0.4, pelvis_pitch=0.05, rise=0.9)
     for k in range(p["reps"]):
         b.jump(3.6 + k * 1.6, 0.28)
     return b

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.interpolate import interp1d
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from harness.motion.procedural.balance import plan_com_xy
+from harness.motion.procedural.balance import multibody_zmp, plan_com_xy
 from harness.motion.procedural.rig import SIDES, leg_ik, rig, row, rpy_to_mat
 from harness.sim import rotations as rot
 from harness.sim.pose import qpos_to_local_rotations
@@ -156,28 +156,53 @@ def _reach_drop(pelvis_pos, pelvis_mat, plan: Plan) -> np.ndarray:
     return np.maximum(drop, 0.0)
 
 
-def realise(plan: Plan, iterations: int = 4) -> np.ndarray:
-    """Plan -> (T, 76) qpos of a balanced, foot-exact motion."""
+def realise(plan: Plan, iterations: int = 4, zmp_iterations: int = 3) -> np.ndarray:
+    """Plan -> (T, 76) qpos of a balanced, foot-exact motion.
+
+    The cart-table model ignores the angular momentum of swinging legs and arms, which
+    moves the true ZMP by several centimetres in brisk walking. So after a first
+    placement the true (multibody, ``mj_inverse``) ZMP is measured and the cart-table
+    reference is shifted by the error, ``zmp_iterations`` times (a fixed-point
+    iteration on the ZMP, as in multibody corrections of preview control).
+    """
     r = rig()
     t = plan.num_frames
     flight = np.zeros(t, bool) if plan.flight is None else np.asarray(plan.flight, bool)
     pelvis_mat = rpy_to_mat(plan.pelvis_rpy[:, 0], plan.pelvis_rpy[:, 1], plan.pelvis_rpy[:, 2])
     pelvis_offset_z = r.pelvis_height - r.neutral_com[2]
     com_z = plan.com_z if plan.com_z is not None else plan.pelvis_z - pelvis_offset_z
-    zmp = zmp_reference(plan)
+    target = zmp_reference(plan)
     if plan.com_shift is not None:
-        zmp = zmp + np.einsum("tij,tj->ti", rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2], plan.com_shift)
-    com_xy = plan_com_xy(zmp, com_z, flight, zmp[0], FPS)
-    plan.info["zmp_ref"] = zmp
+        target = target + np.einsum(
+            "tij,tj->ti", rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2], plan.com_shift
+        )
+    supported = ~flight
+    zmp_in = target.copy()
+    weight = r.kin.total_mass * 9.81
+    for it in range(zmp_iterations + 1):
+        com_xy = plan_com_xy(zmp_in, com_z, flight, target[0], FPS)
+        qpos = _place(plan, com_xy, com_z, pelvis_mat, iterations)
+        if it == zmp_iterations:
+            break
+        true_zmp, fz = multibody_zmp(r.model, qpos, FPS, r.data)
+        ok = supported & (fz > 0.3 * weight)  # take-off / landing frames carry no reliable ZMP
+        err = np.where(ok[:, None], true_zmp - target, 0.0)
+        err = gaussian_filter1d(np.clip(err, -0.1, 0.1), sigma=1.0, axis=0, mode="nearest")
+        zmp_in = zmp_in - err
+    plan.info["zmp_ref"] = target
     plan.info["com_plan"] = np.c_[com_xy, com_z]
+    return qpos
 
+
+def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> np.ndarray:
+    """Move the pelvis until the whole-body CoM follows (com_xy, com_z); legs by IK."""
+    r = rig()
+    pelvis_offset_z = r.pelvis_height - r.neutral_com[2]
     angles = plan.angles.copy()
     # first guess: the pelvis sits over the CoM as in the neutral pose
     neutral_off = r.neutral_qpos[:2] - r.neutral_com[:2]
-    pelvis = np.c_[
-        com_xy + np.einsum("tij,j->ti", rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2], neutral_off),
-        plan.pelvis_z,
-    ]
+    yaw = rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2]
+    pelvis = np.c_[com_xy + np.einsum("tij,j->ti", yaw, neutral_off), plan.pelvis_z]
     if plan.com_z is not None:
         pelvis[:, 2] = com_z + pelvis_offset_z
     for _ in range(iterations):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 
+import mujoco
 import numpy as np
 
 from harness.motion.kinematics import Kinematics
@@ -39,6 +40,7 @@ class Rig:
 
     def __init__(self):
         self.model = build_model()
+        self.data = mujoco.MjData(self.model)  # scratch, for inverse dynamics
         self.kin = Kinematics(self.model)
         self.neutral_qpos = neutral_qpos(self.model)
         root, local = qpos_to_local_rotations(self.neutral_qpos[None])
@@ -84,7 +86,7 @@ def leg_ik(
     Args: pelvis (T, 3), (T, 3, 3); ankle target (T, 3) world; foot orientation (T, 3, 3).
     Returns (hip (T, 3), knee (T, 3), ankle (T, 3)) Euler XYZ angles. The knee bends
     about its y axis only; the swivel of the leg keeps the knee pointing along the
-    foot's forward direction. Out-of-reach targets give a straight leg toward them.
+    foot's heading (tilted upward). Out-of-reach targets give a straight leg toward them.
     """
     r = rig()
     t, s = r.thigh[side], r.shank[side]
@@ -101,7 +103,12 @@ def leg_ik(
     c, sn = np.cos(knee), np.sin(knee)
     shank_rot = np.stack([s[0] * c + s[2] * sn, np.full_like(c, s[1]), -s[0] * sn + s[2] * c], -1)
     v0 = t + shank_rot  # leg vector in the hip frame at zero hip rotation
-    fwd = np.einsum("tji,tj->ti", pelvis_mat, foot_mat[..., :, 0])  # foot forward, pelvis frame
+    # knee direction: the foot's heading, tilted up so that it stays well defined when
+    # the leg itself points forward (kicks); pelvis frame
+    heading = foot_mat[..., :, 0] * np.array([1.0, 1.0, 0.0])
+    heading = heading / np.maximum(np.linalg.norm(heading, axis=-1, keepdims=True), 1e-9)
+    knee_dir = heading + np.array([0.0, 0.0, 0.5])
+    fwd = np.einsum("tji,tj->ti", pelvis_mat, knee_dir)
 
     def frame(a, b):
         a = _unit(a)
@@ -122,33 +129,44 @@ def leg_ik(
     )
 
 
-def arm_angles(
-    side: str, upper: np.ndarray, fore: np.ndarray, hint: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def _swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) minimal rotations taking unit vectors a onto b (never antiparallel here)."""
+    v = np.cross(a, b)
+    c = np.sum(a * b, -1)
+    vx = np.zeros(v.shape[:-1] + (3, 3))
+    vx[..., 0, 1], vx[..., 0, 2], vx[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    vx[..., 1, 0], vx[..., 2, 0], vx[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    k = 1.0 / np.maximum(1.0 + c, 1e-6)
+    return np.eye(3) + vx + (vx @ vx) * k[..., None, None]
+
+
+def arm_angles(side: str, upper: np.ndarray, fore: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shoulder and elbow hinge angles pointing the upper arm along ``upper`` and the
     forearm along ``fore`` (both (T, 3), thorax frame, need not be unit).
 
-    The elbow flexes about its local z axis; ``hint`` (T, 3) is the bend direction
-    used when the arm is straight (default: forward).
-    Returns (shoulder (T, 3), elbow (T, 3)).
+    The shoulder rotation is the minimal swing of the rest (T-pose) arm onto ``upper``,
+    then a twist about the upper arm that puts the elbow's flexion plane through
+    ``fore``; a straight arm is not twisted. (The hanging neutral arm is exactly such a
+    swing.) The three shoulder hinges lock when the elbow's flexion axis points
+    forward or back (middle angle +-90 degrees), so gestures keep the flexion axis
+    away from that: e.g. a wave is done with the upper arm forward of the shoulder.
+    The elbow flexes about its local z axis (the left one negatively).
+    Returns (shoulder, elbow) (T, 3).
     """
     u = _unit(np.asarray(upper, dtype=np.float64))
     f = _unit(np.asarray(fore, dtype=np.float64))
-    if hint is None:
-        hint = np.broadcast_to([1.0, 0.0, 0.0], u.shape)
+    rest = np.array([0.0, 1.0, 0.0]) if side == "L" else np.array([0.0, -1.0, 0.0])
+    swing = _swing(np.broadcast_to(rest, u.shape), u)  # (T, 3, 3)
+    default_bend = swing[..., :, 0]  # the neutral frame's flexion side (its local x)
     cosang = np.clip(np.sum(u * f, -1), -1.0, 1.0)
-    w = f - cosang[..., None] * u
-    wn = np.linalg.norm(w, axis=-1, keepdims=True)
-    h = hint - np.sum(hint * u, -1, keepdims=True) * u
-    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-9)
-    w = np.where(wn > 1e-4, w / np.maximum(wn, 1e-12), h)
+    f_perp = f - cosang[..., None] * u
+    d_perp = default_bend - np.sum(default_bend * u, -1, keepdims=True) * u
+    # the bend direction follows the forearm when the elbow is bent, the swing otherwise
+    w = _unit(f_perp + 0.02 * _unit(d_perp))
+    y_axis = u if side == "L" else -u
+    shoulder = np.stack([w, y_axis, np.cross(w, y_axis)], -1)
     angle = np.arccos(cosang)
-    if side == "L":  # rest direction +y, flexion = negative z rotation bends toward local x
-        y_axis, flex = u, -angle
-    else:  # rest direction -y, flexion = positive z rotation
-        y_axis, flex = -u, angle
-    z_axis = np.cross(w, y_axis)
-    shoulder = np.stack([w, y_axis, z_axis], -1)
+    flex = -angle if side == "L" else angle
     zeros = np.zeros_like(flex)
     return rot.mat_to_euler_xyz(shoulder), np.stack([zeros, zeros, flex], -1)
 

@@ -1,0 +1,1 @@
+"""Tracking experts and the collection of the state-action-text dataset."""

@@ -1,0 +1,218 @@
+"""``harness collect``: track every clip of a motion library in physics (Phys-GT).
+
+Per clip: one clean rollout (episode ``<clip>_0``, the Phys-GT trajectory) and K noisy
+ones (``<clip>_1..K``, PDP-style): Gaussian noise is added to the *executed* PD
+targets while the *recorded* action is the expert's clean one, so the data shows how
+the expert recovers from perturbed states. Every rollout starts at the clip's first
+frame (as PHC) and fails as soon as the mean body-position error exceeds 0.5 m.
+
+Each finished episode is written atomically to ``OUT/episodes/``; an interrupted
+collection resumes by skipping finished episodes, and the final consolidation
+(``harness.data.episodes.finalize``) is deterministic, so interrupted + resumed equals
+uninterrupted (same hashes). Workers are processes, each with its own 1-world env.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from harness.data.episodes import Episode, done_episodes, finalize, write_episode
+from harness.expert.base import load_expert
+from harness.expert.reference import Reference
+from harness.motion.clip import MotionClip
+
+#: PHC's tracking failure criterion: mean body-position error above this (m)
+FAIL_DISTANCE = 0.5
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    noisy: int = 2  # noisy rollouts per clip
+    noise_std: float = 0.01  # rad, Gaussian noise on executed PD targets (0.05 loses most episodes)
+    seed: int = 0
+    expert: str = "id_tracker"
+    expert_config: dict = field(default_factory=dict)
+    fail_distance: float = FAIL_DISTANCE
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def episode_ids(clip_id: str, cfg: CollectConfig) -> list[str]:
+    return [f"{clip_id}_{k}" for k in range(cfg.noisy + 1)]
+
+
+def _noise_seed(cfg: CollectConfig, episode_id: str) -> int:
+    return int.from_bytes(hashlib.sha256(f"{cfg.seed}|{episode_id}".encode()).digest()[:8], "little")
+
+
+class Tracker:
+    """One worker's simulator and expert; tracks clips episode by episode."""
+
+    def __init__(self, cfg: CollectConfig):
+        from harness.motion.kinematics import Kinematics
+        from harness.sim.env import HumanoidEnv
+
+        self.cfg = cfg
+        self.env = HumanoidEnv(1, nthread=1)
+        self.kin = Kinematics(self.env.model)
+        self.expert = load_expert(cfg.expert, self.env.model, cfg.expert_config)
+
+    def run(self, clip: MotionClip, episode_id: str, noisy: bool) -> tuple[Episode, float, float]:
+        """Roll out one episode. Returns (episode, wall seconds, max external force)."""
+        env, cfg = self.env, self.cfg
+        ref = Reference.from_clip(clip, env.model, self.kin)
+        rng = np.random.default_rng(_noise_seed(cfg, episode_id))
+        t0 = time.perf_counter()
+        states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
+        body_pos, lowest = [env.body_positions()[0]], [env.lowest_point()[0]]
+        actions, errors = [], []
+        success = True
+        for k in range(ref.num_frames - 1):
+            action = self.expert.act(ref, k, env.qpos[0], env.qvel[0])
+            executed = action + cfg.noise_std * rng.standard_normal(action.shape) if noisy else action
+            out = env.step(np.clip(executed, -np.pi, np.pi)[None])
+            actions.append(action)
+            pos = env.body_positions()[0]
+            err = float(np.linalg.norm(pos - ref.body_pos[k + 1], axis=-1).mean())
+            errors.append(err)
+            if out.unstable[0] or err > cfg.fail_distance:
+                success = False
+                break
+            states.append(out.states[0])
+            body_pos.append(pos)
+            lowest.append(env.lowest_point()[0])
+        wall = time.perf_counter() - t0
+        n = len(actions) if success else max(len(actions) - 1, 1)
+        # rows pair each state with the clean action taken in it; the final state of a
+        # successful episode has no action and is not stored
+        states_a = np.asarray(states[:n], dtype=np.float32)
+        actions_a = np.asarray(actions[:n], dtype=np.float32)
+        if len(states_a) < n:  # failed on the very first step
+            n = len(states_a)
+            actions_a = actions_a[:n]
+        ep = Episode(
+            episode_id=episode_id, clip_id=clip.clip_id, split=clip.split, family=clip.family,
+            captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noisy else 0.0,
+            success=success, gmpjpe_mm=float(np.mean(errors) * 1000) if errors else 0.0,
+            max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
+            states=states_a, actions=actions_a, body_pos=np.asarray(body_pos[:n], dtype=np.float32),
+            lowest=np.asarray(lowest[:n], dtype=np.float32),
+            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id)},
+        )  # fmt: skip
+        return ep, wall, self.env.external_force()
+
+
+_WORKER: Tracker | None = None
+
+
+def _init_worker(cfg: CollectConfig) -> None:
+    global _WORKER
+    _WORKER = Tracker(cfg)
+
+
+def _track_clip(args) -> list[dict]:
+    out_dir, clip, todo = args
+    assert _WORKER is not None
+    results = []
+    for episode_id, noisy in todo:
+        ep, wall, force = _WORKER.run(clip, episode_id, noisy)
+        write_episode(out_dir, ep)
+        results.append(
+            {"episode_id": episode_id, "wall": wall, "sim": ep.seconds, "force": force, "success": ep.success}
+        )
+    return results
+
+
+def collect(
+    clips: list[MotionClip],
+    out_dir: str | Path,
+    cfg: CollectConfig,
+    workers: int = 2,
+    progress: bool = True,
+    manifest_extra: dict | None = None,
+) -> dict:
+    """Collect (or resume) the dataset of ``clips`` into ``out_dir``; returns the run figures."""
+    out_dir = Path(out_dir)
+    (out_dir / "episodes").mkdir(parents=True, exist_ok=True)
+    done = done_episodes(out_dir)
+    order, jobs = [], []
+    for clip in clips:
+        ids = episode_ids(clip.clip_id, cfg)
+        order += ids
+        todo = [(eid, k > 0) for k, eid in enumerate(ids) if eid not in done]
+        if todo:
+            jobs.append((out_dir, clip, todo))
+    n_todo = sum(len(j[2]) for j in jobs)
+    wall = sim = force = 0.0
+    bar = tqdm(
+        total=len(order), initial=len(order) - n_todo, desc="collect", unit="episode", disable=not progress
+    )
+    if jobs:
+        if workers <= 1:
+            _init_worker(cfg)
+            results = map(_track_clip, jobs)
+            for res in results:
+                for r in res:
+                    wall, sim, force = wall + r["wall"], sim + r["sim"], max(force, r["force"])
+                bar.update(len(res))
+        else:
+            with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(cfg,)) as pool:
+                for res in pool.map(_track_clip, jobs, chunksize=1):
+                    for r in res:
+                        wall, sim, force = wall + r["wall"], sim + r["sim"], max(force, r["force"])
+                    bar.update(len(res))
+    bar.close()
+    manifest = {"collect_config": cfg.to_dict(), **(manifest_extra or {})}
+    manifest = finalize(out_dir, order, manifest)
+    return {
+        "manifest": manifest,
+        "new_episodes": n_todo,
+        "sim_seconds": sim,
+        "wall_seconds_in_rollouts": wall,
+        "max_external_force": force,
+    }
+
+
+def summarise(data, run: dict, seconds: float, workers: int) -> dict:
+    """The figures of ``harness collect``'s summary.json, from the finalized dataset."""
+    table = data.episodes
+    clean = table[~table["noisy"]]
+    by_family = defaultdict(dict)
+    for fam, grp in table.groupby("family"):
+        by_family[fam] = round(float(grp["success"].mean()), 4)
+    clean_by_family = {fam: round(float(g["success"].mean()), 4) for fam, g in clean.groupby("family")}
+    ok_clean = clean[clean["success"]]
+    kinds = {}
+    for row in table.itertuples(index=False):
+        kinds.setdefault(row.family, json.loads(row.extra).get("kind", ""))
+    return {
+        "episodes": int(len(table)),
+        "clean_episodes": int(len(clean)),
+        "noisy_episodes": int(len(table) - len(clean)),
+        "success_rate": round(float(table["success"].mean()), 4),
+        "clean_success_rate": round(float(clean["success"].mean()), 4) if len(clean) else 0.0,
+        "success_rate_by_family": dict(sorted(by_family.items())),
+        "clean_success_rate_by_family": dict(sorted(clean_by_family.items())),
+        "gmpjpe_mm": round(float(ok_clean["gmpjpe_mm"].mean()), 2) if len(ok_clean) else None,
+        "rows": int(data.manifest["rows"]),
+        "sim_seconds_per_wall_second_per_worker": round(
+            run["sim_seconds"] / run["wall_seconds_in_rollouts"], 2
+        )
+        if run["wall_seconds_in_rollouts"] > 0
+        else None,
+        "new_episodes_this_run": run["new_episodes"],
+        "max_external_force": run["max_external_force"],
+        "wall_seconds": round(seconds, 1),
+        "workers": workers,
+        "data_hash": data.data_hash,
+    }

@@ -1,0 +1,65 @@
+"""``harness collect``: the command behind the CLI (arguments checked here)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from harness.io import write_json_atomic
+
+
+def run_collect(
+    motions: str | Path, out: str | Path, workers: int = 2, noisy: int = 2, noise_std: float = 0.01, seed: int = 0,
+    expert: str = "id_tracker", expert_config: dict | None = None, limit: int | None = None, progress: bool = True,
+) -> dict:  # fmt: skip
+    from harness.data.episodes import load_dataset
+    from harness.expert.base import load_expert
+    from harness.expert.collect import CollectConfig, collect, summarise
+    from harness.motion.store import load_library, verify_library
+    from harness.provenance import package_versions, provenance
+    from harness.sim.model import SimConfig, build_model
+
+    if noisy < 0:
+        raise ValueError(f"--noisy must be >= 0, got {noisy}")
+    if noise_std < 0:
+        raise ValueError(f"--noise-std must be >= 0, got {noise_std}")
+    load_expert(expert, build_model(), expert_config)  # fail early on a bad name or config
+    lib_manifest = verify_library(motions)
+    clips = load_library(motions)
+    if limit is not None:
+        clips = clips[:limit]
+    cfg = CollectConfig(
+        noisy=noisy, noise_std=noise_std, seed=seed, expert=expert, expert_config=expert_config or {}
+    )
+    out = Path(out)
+    manifest_path = out / "manifest.json"
+    extra = {
+        "motion_library": str(Path(motions).resolve()),
+        "motion_data_hash": lib_manifest["data_hash"],
+        "clips": len(clips),
+        "sim": SimConfig().to_dict(),
+        "packages": package_versions(),
+    }
+    if manifest_path.exists():  # resuming into an old dataset: it must be the same job
+        import json
+
+        old = json.loads(manifest_path.read_text())
+        if (
+            old.get("motion_data_hash") != extra["motion_data_hash"]
+            or old.get("collect_config") != cfg.to_dict()
+        ):
+            raise ValueError(
+                f"{out}: holds a dataset of another motion library or collect config; use a new --out directory"
+            )
+    t0 = time.perf_counter()
+    run = collect(clips, out, cfg, workers=workers, progress=progress, manifest_extra=extra)
+    seconds = time.perf_counter() - t0
+    data = load_dataset(out)
+    summary = summarise(data, run, seconds, workers)
+    summary["provenance"] = provenance(
+        {"collect": cfg.to_dict(), "motions": str(motions), "limit": limit},
+        data_hash=lib_manifest["data_hash"],
+        seed=seed,
+    )
+    write_json_atomic(out / "summary.json", summary)
+    return summary

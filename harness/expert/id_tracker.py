@@ -1,0 +1,189 @@
+"""The default tracking expert: contact-aware inverse dynamics, converted to PD targets.
+
+At every 30 Hz control step, for the current simulator state (q, v):
+
+1. desired accelerations a* = a_ref + kp (q_ref (-) q) + kd (v_ref - v) on every DoF,
+   root included (``(-)`` is MuJoCo's differentiatePos on the free joint);
+2. contact forces at the current floor contacts in linearised friction cones
+   (a pyramid of ``cone_edges`` edges, friction ``mu``): f = D beta, beta >= 0;
+3. one bounded least-squares problem over x = (qacc, beta)
+
+       min  w_root^2 |M_r qacc + h_r - J_r^T f|^2  +  |W (qacc - a*)|^2  +  eps^2 |beta|^2
+
+   where the first term is the unactuated root's equations of motion (weighted far
+   above tracking: the root can only be moved through the contacts), plus rows asking
+   the contact points not to accelerate (no rolling over a sole edge) — solved by
+   eliminating qacc (unconstrained) through its normal equations and an NNLS in beta;
+4. joint torques from the remaining rows of the equations of motion,
+   tau = M_j qacc + h_j - J_j^T f, clipped to the effort limit;
+5. PD targets that produce tau at the middle of the control interval:
+   target = q_mid + (tau + kd_pd v_mid) / kp_pd with (q_mid, v_mid) predicted from the
+   solved qacc half an interval ahead. Without that lead the humanoid falls in seconds.
+
+Only actuators and contacts act on the body; no external force is ever applied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+from scipy.optimize import nnls
+
+from harness.expert.reference import Reference
+from harness.sim import skeleton as sk
+from harness.sim.model import SimConfig
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Gains and weights of the inverse-dynamics tracker (all documented choices)."""
+
+    joint_omega: float = 14.0  # rad/s: critically damped joint tracking (kp = w^2, kd = 2 w)
+    root_pos_omega: float = 8.0
+    root_rot_omega: float = 10.0
+    root_weight: float = 100.0  # weight of the root equations of motion vs tracking rows
+    root_track_weight: float = 1.0  # weight of the root acceleration tracking rows
+    joint_track_weight: float = 1.0
+    leg_track_weight: float = 1.0
+    force_reg: float = 1e-3  # regularisation of contact-force coefficients (per N)
+    mu: float = 0.8  # friction used by the planner (the floor's is 1.0: a safety margin)
+    cone_edges: int = 4
+    lead: float = 0.5  # PD target predicted this fraction of a control interval ahead
+    contact_weight: float = 5.0  # weight of "contact points do not accelerate" rows (0: off)
+    contact_damping: float = 10.0  # 1/s: those rows ask for qacc = -damping * velocity
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class InverseDynamicsTracker:
+    """Maps (reference frame, simulator state) to the env's 69 PD targets.
+
+    Keeps a scratch MjData of its own: it never writes to the simulator.
+    """
+
+    name = "id_tracker"
+
+    def __init__(
+        self, model: mujoco.MjModel, config: TrackerConfig = TrackerConfig(), sim: SimConfig = SimConfig()
+    ):
+        self.model = model
+        self.cfg = config
+        self.data = mujoco.MjData(model)
+        self.dt = sim.substeps / sim.physics_hz
+        self.nv = model.nv
+        self.kp_pd = model.actuator_gainprm[:, 0].copy()
+        self.kd_pd = -model.actuator_biasprm[:, 2].copy()
+        self.effort = model.actuator_forcerange[:, 1].copy()
+        self._M = np.zeros((self.nv, self.nv))
+        self._jacp = np.zeros((3, self.nv))
+        w = np.full(self.nv, config.joint_track_weight)
+        w[:6] = config.root_track_weight
+        leg_dofs = [
+            6 + 3 * (sk.BODY_INDEX[n] - 1) + k
+            for n in ("L_Hip", "L_Knee", "L_Ankle", "R_Hip", "R_Knee", "R_Ankle")
+            for k in range(3)
+        ]
+        w[leg_dofs] = config.leg_track_weight
+        self._w = w
+        kp = np.full(self.nv, config.joint_omega**2)
+        kd = np.full(self.nv, 2 * config.joint_omega)
+        kp[:3], kd[:3] = config.root_pos_omega**2, 2 * config.root_pos_omega
+        kp[3:6], kd[3:6] = config.root_rot_omega**2, 2 * config.root_rot_omega
+        self._kp, self._kd = kp, kd
+        angles = np.arange(config.cone_edges) * 2 * np.pi / config.cone_edges
+        self._edges = np.stack([np.cos(angles), np.sin(angles)], -1)  # tangent-plane directions
+        self._floor = 0  # geom 0 is the floor plane
+        self._dq = np.zeros(self.nv)
+        self.last_info: dict = {}
+
+    def act(self, ref: Reference, k: int, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """PD targets (69,) for control step k (reference frame k) at state (qpos, qvel)."""
+        m, d, cfg = self.model, self.data, self.cfg
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, self._M)
+        M, h = self._M, d.qfrc_bias.copy()
+
+        i = ref.frame(k)
+        mujoco.mj_differentiatePos(m, self._dq, 1.0, qpos, ref.qpos[i])
+        a_des = ref.qacc[i] + self._kp * self._dq + self._kd * (ref.qvel[i] - qvel)
+
+        # floor contacts, grouped by body: one 6D Jacobian per touching body, and for
+        # every contact point a friction pyramid (3 x edges) mapped to generalized forces
+        points, dirs_all, bodies = [], [], []
+        for c in range(d.ncon):
+            con = d.contact[c]
+            if con.geom1 != self._floor and con.geom2 != self._floor:
+                continue
+            other = con.geom2 if con.geom1 == self._floor else con.geom1
+            frame = con.frame.reshape(3, 3)
+            normal = frame[0] if con.geom1 == self._floor else -frame[0]
+            dirs_all.append(
+                normal[None]
+                + cfg.mu * (self._edges[:, :1] * frame[1][None] + self._edges[:, 1:] * frame[2][None])
+            )
+            points.append(con.pos.copy())
+            bodies.append(int(m.geom_bodyid[other]))
+        nc = len(points)
+        w_r = cfg.root_weight
+        body_jac = {}
+        for body in set(bodies):
+            jp, jr = np.zeros((3, self.nv)), np.zeros((3, self.nv))
+            mujoco.mj_jacBody(m, d, jp, jr, body)
+            body_jac[body] = (jp, jr, d.xpos[body].copy())
+        if nc:
+            gen = np.empty((self.nv, nc * cfg.cone_edges))
+            jc = np.empty((3 * nc, self.nv))
+            for j, (point, dirs, body) in enumerate(zip(points, dirs_all, bodies, strict=True)):
+                jp, jr, origin = body_jac[body]
+                # Jacobian of the contact point: J_p - [r]x J_r, r from the body origin
+                rx, ry, rz = point - origin
+                jpt = jp - np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]]) @ jr
+                jc[3 * j : 3 * j + 3] = jpt
+                gen[:, j * cfg.cone_edges : (j + 1) * cfg.cone_edges] = jpt.T @ dirs.T
+        else:
+            gen = np.zeros((self.nv, 0))
+        nb = gen.shape[1]
+        # rows: root dynamics (6), tracking (nv), [contact points at rest (3 nc)]
+        a_q = np.concatenate([w_r * M[:6], np.diag(self._w)])
+        a_b = np.concatenate([-w_r * gen[:6], np.zeros((self.nv, nb))])
+        b = np.concatenate([-w_r * h[:6], self._w * a_des])
+        if nc and cfg.contact_weight > 0:
+            # contact points should not accelerate (no rolling or slipping): damp their
+            # velocity instead of letting the tracking rows tip a foot over an edge
+            wc = cfg.contact_weight
+            a_q = np.concatenate([a_q, wc * jc])
+            a_b = np.concatenate([a_b, np.zeros((3 * nc, nb))])
+            b = np.concatenate([b, -wc * cfg.contact_damping * (jc @ qvel)])
+        # eliminate qacc (unconstrained) through the normal equations of a_q, which the
+        # diagonal tracking rows keep well conditioned; then an NNLS in beta alone
+        rhs = np.column_stack([a_b, b])
+        x = np.linalg.solve(a_q.T @ a_q, a_q.T @ rhs)  # (nv, nb + 1)
+        proj = rhs - a_q @ x  # residuals of the best qacc, per column
+        if nb:
+            reg = cfg.force_reg * np.eye(nb)
+            beta, _ = nnls(
+                np.concatenate([proj[:, :nb], reg]),
+                np.concatenate([proj[:, nb], np.zeros(nb)]),
+                maxiter=50 * nb,
+            )
+            qacc = x[:, nb] - x[:, :nb] @ beta
+            gen_f = gen @ beta
+        else:  # airborne: only the joints can be controlled
+            qacc = x[:, 0]
+            gen_f = np.zeros(self.nv)
+        tau = (M[6:] @ qacc + h[6:] - gen_f[6:]).clip(-self.effort, self.effort)
+
+        lead = cfg.lead * self.dt
+        v_mid = qvel[6:] + qacc[6:] * lead
+        q_mid = qpos[7:] + qvel[6:] * lead + 0.5 * qacc[6:] * lead**2
+        target = q_mid + (tau + self.kd_pd * v_mid) / self.kp_pd
+        self.last_info = {
+            "contacts": nc,
+            "root_residual": float(np.linalg.norm(M[:6] @ qacc + h[:6] - gen_f[:6])),
+        }
+        return np.clip(target, -np.pi, np.pi)

@@ -1,0 +1,155 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from harness.cli import main
+from harness.data.episodes import load_dataset
+from harness.expert.collect import CollectConfig, Tracker, collect
+from harness.motion.clip import MotionClip
+from harness.motion.library import LibraryConfig, build_clip, build_procedural_library, plan_jobs
+
+
+@pytest.fixture(scope="module")
+def tracker():
+    return Tracker(CollectConfig(noisy=1, noise_std=0.01))
+
+
+def _family_clip(family):
+    cfg = LibraryConfig()
+    job = next(
+        j for j in plan_jobs(cfg) if j.family == family and dict(j.params).get("tempo", "normal") == "normal"
+    )
+    return build_clip(job, cfg)
+
+
+def test_holds_the_neutral_pose(tracker, model, neutral):
+    clip = MotionClip.from_qpos("P0", np.tile(neutral, (91, 1)), ["a person stands still"], split="train")
+    ep, _, force = tracker.run(clip, "P0_0", noisy=False)
+    assert ep.success and ep.gmpjpe_mm < 10.0 and ep.max_error_mm < 20.0
+    assert force == 0.0  # only actuators and contacts act on the body
+    assert ep.states.shape == (90, 358) and ep.actions.shape == (90, 69) and ep.body_pos.shape == (90, 24, 3)
+    np.testing.assert_allclose(ep.states[0, 0], neutral[2], atol=1e-6)
+
+
+@pytest.mark.parametrize("family", ["wave_one_hand", "squat", "walk_backward"])
+def test_tracks_library_clips(tracker, family):
+    clip = _family_clip(family)
+    ep, wall, force = tracker.run(clip, clip.clip_id + "_0", noisy=False)
+    assert ep.success, (family, ep.max_error_mm)
+    assert ep.gmpjpe_mm < 60.0
+    assert force == 0.0
+    assert ep.seconds == pytest.approx(clip.duration, abs=1e-6)
+
+
+def test_episodes_are_deterministic_and_noise_is_per_episode(tracker):
+    clip = _family_clip("raise_both_arms")
+    a, _, _ = tracker.run(clip, clip.clip_id + "_1", noisy=True)
+    b, _, _ = tracker.run(clip, clip.clip_id + "_1", noisy=True)
+    c, _, _ = tracker.run(clip, clip.clip_id + "_2", noisy=True)
+    clean, _, _ = tracker.run(clip, clip.clip_id + "_0", noisy=False)
+    np.testing.assert_array_equal(a.states, b.states)
+    assert not np.array_equal(a.states, c.states)  # another episode, another noise draw
+    assert not np.array_equal(a.states, clean.states)
+    assert a.noisy and a.noise_std == 0.01 and not clean.noisy
+
+
+@pytest.fixture(scope="module")
+def tiny_library(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lib") / "motions"
+    build_procedural_library(out, LibraryConfig(clips=30, seed=2, mirror=False), workers=1, progress=False)
+    return out
+
+
+def _arm_clips(lib, n=4):
+    from harness.motion.store import load_library
+
+    clips = [c for c in load_library(lib) if c.family in ("raise_one_arm", "look_around", "bow", "clap")]
+    return clips[:n]
+
+
+def test_collect_finalize_and_resume_give_the_same_dataset(tiny_library, tmp_path):
+    clips = _arm_clips(tiny_library)
+    cfg = CollectConfig(noisy=1, noise_std=0.01)
+    full = collect(clips, tmp_path / "full", cfg, workers=1, progress=False)
+    assert full["max_external_force"] == 0.0
+    # a "crash" after half the episodes: only the first clips were collected
+    part = collect(clips[:2], tmp_path / "resumed", cfg, workers=1, progress=False)
+    assert part["manifest"]["data_hash"] != full["manifest"]["data_hash"]
+    resumed = collect(clips, tmp_path / "resumed", cfg, workers=1, progress=False)
+    assert resumed["new_episodes"] == 2 * (len(clips) - 2)
+    assert resumed["manifest"]["data_hash"] == full["manifest"]["data_hash"]
+    data = load_dataset(tmp_path / "full")
+    assert len(data.episodes) == 2 * len(clips)
+    ok = data.episodes[data.episodes["success"]]
+    assert data.states.shape[0] == ok["row_count"].sum()
+
+
+def test_killed_collection_resumes_to_the_same_hash(tiny_library, tmp_path):
+    """A real interruption (SIGKILL mid-run) then a rerun equals an uninterrupted run."""
+    args = [sys.executable, "-m", "harness.cli", "collect", "--motions", str(tiny_library), "--noisy", "1",
+            "--noise-std", "0.01", "--clips", "6", "--workers", "1", "--quiet"]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    ref = subprocess.run(
+        args + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, env=env, timeout=600
+    )
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(
+        args + ["--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list((out / "episodes").glob("*.npz"))) < 3:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / "manifest.json").exists()  # it died before finalizing
+    again = subprocess.run(args + ["--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
+    assert again.returncode == 0, again.stderr
+    a = json.loads((tmp_path / "ref" / "summary.json").read_text())
+    b = json.loads((out / "summary.json").read_text())
+    assert a["data_hash"] == b["data_hash"]
+    assert b["new_episodes_this_run"] < a["new_episodes_this_run"]
+
+
+@pytest.mark.parametrize(
+    "extra,message",
+    [
+        (["--noisy", "-1"], "--noisy must be >= 0"),
+        (["--expert", "nope"], "unknown expert 'nope'"),
+        (["--set", "no_such_field=1"], "no_such_field"),
+    ],
+)
+def test_collect_bad_input(tiny_library, tmp_path, capsys, extra, message):
+    with pytest.raises(SystemExit) as exc:
+        main(["collect", "--motions", str(tiny_library), "--out", str(tmp_path / "d"), "--quiet", *extra])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_collect_refuses_a_foreign_dataset_dir(tiny_library, tmp_path, capsys):
+    out = tmp_path / "d"
+    assert main(["collect", "--motions", str(tiny_library), "--out", str(out), "--clips", "1", "--noisy", "0",
+                 "--quiet", "--workers", "1"]) == 0  # fmt: skip
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(
+            [
+                "collect",
+                "--motions",
+                str(tiny_library),
+                "--out",
+                str(out),
+                "--clips",
+                "1",
+                "--noisy",
+                "1",
+                "--quiet",
+            ]
+        )
+    assert "another motion library or collect config" in capsys.readouterr().err
