@@ -200,10 +200,11 @@ def summarise(clips: list[MotionClip], measures: list[dict], mirror: bool) -> di
     zmp_frames = sum(m["zmp_frames"] for m in measures)
     by_family: dict[str, dict] = {}
     for c, m in zip(clips, measures, strict=True):
-        f = by_family.setdefault(c.family, {"clips": 0, "zmp_inside": 0, "zmp_frames": 0})
+        f = by_family.setdefault(c.family, {"clips": 0, "zmp_inside": 0, "zmp_frames": 0, "speed": 0.0})
         f["clips"] += factor
         f["zmp_inside"] += m["zmp_inside"]
         f["zmp_frames"] += m["zmp_frames"]
+        f["speed"] = max(f["speed"], m["max_hinge_speed"])
     return {
         "clips": len(clips) * factor,
         "source_clips": len(clips),
@@ -232,6 +233,7 @@ def summarise(clips: list[MotionClip], measures: list[dict], mirror: bool) -> di
             k: round(v["zmp_inside"] / max(v["zmp_frames"], 1), 4) for k, v in sorted(by_family.items())
         },
         "clips_by_family": {k: v["clips"] for k, v in sorted(by_family.items())},
+        "max_hinge_speed_by_family": {k: round(v["speed"], 2) for k, v in sorted(by_family.items())},
     }
 
 

@@ -1,8 +1,8 @@
 """Kinematic plausibility of a motion clip, measured on the humanoid model.
 
-Foot skating and penetration (``evaluators.physics``), whether the cart-table ZMP of
-the whole-body CoM lies inside the support polygon of the feet touching the floor,
-and whether joint angles stay in human ranges.
+Foot skating and penetration (``evaluators.physics``), whether the true multibody ZMP
+(the contact wrench the motion needs, by inverse dynamics) lies inside the support
+polygon of the feet touching the floor, and whether joint angles stay in human ranges.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from scipy.spatial import ConvexHull, QhullError
 from evaluators.physics import CONTACT_TOL, foot_skate, max_penetration, penetration
 from harness.motion.clip import MotionClip
 from harness.motion.kinematics import Kinematics
-from harness.motion.procedural.balance import cart_table_zmp
+from harness.motion.procedural.balance import multibody_zmp
 from harness.sim import skeleton as sk
 
 #: Plausible hinge ranges (rad) for the joints a generator is most likely to break.
@@ -43,6 +43,7 @@ class ClipMeter:
 
     def __init__(self, model: mujoco.MjModel):
         self.kin = Kinematics(model)
+        self.data = mujoco.MjData(model)
         foot_bodies = {sk.BODY_INDEX[n] for n in sk.FOOT_BODIES}
         self.foot_geoms = np.array(
             [
@@ -64,7 +65,7 @@ class ClipMeter:
         hinge_speed = np.abs(np.diff(qpos[:, 7:], axis=0)).max() * clip.fps if clip.num_frames > 1 else 0.0
         angles = qpos[:, 7 + _RANGE_IDX]
         out_of_range = (angles < _RANGE_LO) | (angles > _RANGE_HI)
-        inside, evaluated, margins = self._zmp(pos, mats, gx, gm, clip.fps, zmp_stride)
+        inside, evaluated, margins = self._zmp(qpos, gx, gm, clip.fps, zmp_stride)
         return {
             "frames": clip.num_frames,
             "foot_skate_mm": skate,
@@ -78,10 +79,10 @@ class ClipMeter:
             "zmp_margin_mm": float(np.mean(margins) * 1000) if margins else 0.0,
         }
 
-    def _zmp(self, pos, mats, gx, gm, fps, stride):
-        com = self.kin.center_of_mass(pos, mats)
-        zmp = cart_table_zmp(com, fps)
-        acc_z = np.gradient(np.gradient(com[:, 2], 1 / fps), 1 / fps)
+    def _zmp(self, qpos, gx, gm, fps, stride):
+        """Is the true (multibody) ZMP inside the support polygon of the touching feet?"""
+        zmp, fz = multibody_zmp(self.kin.model, qpos, fps, self.data)
+        weight = self.kin.total_mass * 9.81
         centres = gx[:, self.foot_geoms]  # (T, nbox, 3)
         rots = gm[:, self.foot_geoms].reshape(len(gx), len(self.foot_geoms), 3, 3)
         local = _BOX_CORNERS[None] * self.foot_half[:, None]  # (nbox, 8, 3)
@@ -90,7 +91,7 @@ class ClipMeter:
         touching = low < CONTACT_TOL
         inside, evaluated, margins = 0, 0, []
         for t in range(1, len(gx) - 1, stride):
-            if not touching[t].any() or 9.81 + acc_z[t] < 2.0:
+            if not touching[t].any() or fz[t] < 0.3 * weight:
                 continue  # flight or take-off / landing: no support polygon to speak of
             pts = corners[t, touching[t]][..., :2].reshape(-1, 2)
             try:

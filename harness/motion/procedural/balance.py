@@ -124,18 +124,19 @@ def multibody_zmp(model, qpos: np.ndarray, fps: float, data=None) -> tuple[np.nd
     data = data or mujoco.MjData(model)
     qvel = qvel_from_qpos(model, qpos, fps)
     qacc = np.gradient(qvel, 1.0 / fps, axis=0)
-    zmp = np.zeros((len(qpos), 2))
-    fz = np.zeros(len(qpos))
+    root_wrench = np.zeros((len(qpos), 6))
     for t in range(len(qpos)):
         data.qpos[:], data.qvel[:], data.qacc[:] = qpos[t], qvel[t], qacc[t]
         mujoco.mj_inverse(model, data)
-        force = data.qfrc_inverse[:3]
-        torque = quat_to_mat(qpos[t, 3:7]) @ data.qfrc_inverse[3:6]  # free joint: body-frame torque
-        root = qpos[t, :3]
-        fz[t] = force[2]
-        if force[2] > 1e-6:
-            zmp[t, 0] = root[0] - (torque[1] + root[2] * force[0]) / force[2]
-            zmp[t, 1] = root[1] - (root[2] * force[1] - torque[0]) / force[2]
-        else:
-            zmp[t] = root[:2]
+        root_wrench[t] = data.qfrc_inverse[:6]
+    force = root_wrench[:, :3]
+    torque = np.einsum("tij,tj->ti", quat_to_mat(qpos[:, 3:7]), root_wrench[:, 3:])  # free joint: body frame
+    root = qpos[:, :3]
+    fz = force[:, 2]
+    safe = np.where(fz > 1e-6, fz, 1.0)
+    zmp = np.stack(
+        [root[:, 0] - (torque[:, 1] + root[:, 2] * force[:, 0]) / safe, root[:, 1] - (root[:, 2] * force[:, 1] - torque[:, 0]) / safe],
+        -1,
+    )
+    zmp[fz <= 1e-6] = root[fz <= 1e-6, :2]
     return zmp, fz

@@ -406,7 +406,7 @@ def punch(p, rng):
     sign = 1.0 if side == "L" else -1.0
     pulse = np.zeros(b.T)
     for k in range(p["reps"]):
-        pulse = np.maximum(pulse, _pulse(b.t, t0 + k * period, 0.4))
+        pulse = np.maximum(pulse, _pulse(b.t, t0 + k * period, 0.5))
     strike = direction(-sign * 6.0, 8.0)
     w = pulse[:, None]
     b.upper[side] = slerp_dirs(b.upper[side], np.broadcast_to(strike, (b.T, 3)), w)

@@ -132,10 +132,10 @@ def zmp_reference(plan: Plan) -> np.ndarray:
     return ref / np.maximum(total, 1e-9)[:, None]
 
 
-def _legs(pelvis_pos, pelvis_mat, plan: Plan, angles: np.ndarray) -> None:
+def _legs(pelvis_pos, pelvis_mat, plan: Plan, angles: np.ndarray, foot_mats: dict) -> None:
     for side in SIDES:
         track = plan.feet[side]
-        hip, knee, ankle = leg_ik(side, pelvis_pos, pelvis_mat, track.pos, track.mat())
+        hip, knee, ankle = leg_ik(side, pelvis_pos, pelvis_mat, track.pos, foot_mats[side])
         angles[:, row(f"{side}_Hip")] = hip
         angles[:, row(f"{side}_Knee")] = knee
         angles[:, row(f"{side}_Ankle")] = ankle
@@ -156,7 +156,7 @@ def _reach_drop(pelvis_pos, pelvis_mat, plan: Plan) -> np.ndarray:
     return np.maximum(drop, 0.0)
 
 
-def realise(plan: Plan, iterations: int = 4, zmp_iterations: int = 3) -> np.ndarray:
+def realise(plan: Plan, iterations: int = 3, zmp_iterations: int = 2) -> np.ndarray:
     """Plan -> (T, 76) qpos of a balanced, foot-exact motion.
 
     The cart-table model ignores the angular momentum of swinging legs and arms, which
@@ -199,6 +199,7 @@ def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> np.ndarray
     r = rig()
     pelvis_offset_z = r.pelvis_height - r.neutral_com[2]
     angles = plan.angles.copy()
+    foot_mats = {side: track.mat() for side, track in plan.feet.items()}
     # first guess: the pelvis sits over the CoM as in the neutral pose
     neutral_off = r.neutral_qpos[:2] - r.neutral_com[:2]
     yaw = rot.yaw_mat(plan.pelvis_rpy[:, 2])[:, :2, :2]
@@ -210,7 +211,7 @@ def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> np.ndarray
         if drop.any():  # smooth, but never less than needed nearby
             drop = gaussian_filter1d(maximum_filter1d(drop, size=9), sigma=2.0, mode="nearest")
             pelvis[:, 2] -= drop * 1.02
-        _legs(pelvis, pelvis_mat, plan, angles)
+        _legs(pelvis, pelvis_mat, plan, angles, foot_mats)
         qpos = _assemble(pelvis, pelvis_mat, angles)
         root, local = qpos_to_local_rotations(qpos)
         pos, mats = r.kin.forward(root, local)
@@ -220,7 +221,7 @@ def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> np.ndarray
             pelvis[:, 2] += com_z - com[:, 2]
     drop = _reach_drop(pelvis, pelvis_mat, plan)
     pelvis[:, 2] -= drop
-    _legs(pelvis, pelvis_mat, plan, angles)
+    _legs(pelvis, pelvis_mat, plan, angles, foot_mats)
     return _assemble(pelvis, pelvis_mat, angles)
 
 
