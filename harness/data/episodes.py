@@ -42,7 +42,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from harness.io import write_json_atomic
+from harness.io import atomic_path, sha256_file, write_json_atomic
 from harness.sim.state import ACTION_DIM, STATE_DIM
 
 FORMAT_VERSION = 1
@@ -131,14 +131,6 @@ class Episode:
 # ---------------------------------------------------------------------------- helpers
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _tmp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
 
@@ -220,17 +212,9 @@ def write_episode(dataset_dir: str | Path, ep: Episode) -> Path:
     arrays = _check_episode(ep)
     path = episode_path(dataset_dir, ep.episode_id)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp_name(path)
     meta = np.array(json.dumps(_meta(ep), sort_keys=True))
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, meta=meta, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, meta=meta, **arrays)
     return path
 
 
@@ -355,14 +339,8 @@ def _stats(split: str, episodes: int, s: _Moments, a: _Moments) -> dict:
 def _write_table(path: Path, rows: list[dict]) -> None:
     columns = {name: [r[name] for r in rows] for name in TABLE_SCHEMA.names}
     table = pa.Table.from_pydict(columns, schema=TABLE_SCHEMA)
-    tmp = _tmp_name(path)
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
-        _fsync(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def finalize(dataset_dir: str | Path, order: list[str], manifest: dict, stats_split: str = "train") -> dict:
@@ -445,7 +423,7 @@ def finalize(dataset_dir: str | Path, order: list[str], manifest: dict, stats_sp
 
     _write_table(dataset_dir / TABLE_FILE, rows)
     write_json_atomic(dataset_dir / STATS_FILE, _stats(stats_split, stats_episodes, s_mom, a_mom))
-    files = {name: _sha256(dataset_dir / name) for name in DATA_FILES}
+    files = {name: sha256_file(dataset_dir / name) for name in DATA_FILES}
     data_hash = hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()[:16]
     manifest = dict(
         manifest,
@@ -560,7 +538,7 @@ def load_dataset(dataset_dir: str | Path, verify: bool = True) -> PhysDataset:
         path = root / name
         if not path.is_file():
             raise _fail(path, "missing (the dataset is incomplete)")
-        if verify and _sha256(path) != digest:
+        if verify and sha256_file(path) != digest:
             raise _fail(path, f"content does not match {MANIFEST_FILE} (truncated or modified)")
 
     tpath = root / TABLE_FILE

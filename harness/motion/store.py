@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from harness.io import write_json_atomic
+from harness.io import sha256_file, write_json_atomic
 from harness.motion.clip import MotionClip
 
 FORMAT_VERSION = 1
@@ -34,14 +34,6 @@ QPOS_FILE, TABLE_FILE, MANIFEST_FILE = "qpos.npy", "clips.parquet", "manifest.js
 
 class LibraryError(ValueError):
     """A motion library directory is missing, truncated or inconsistent."""
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def write_library(out_dir: str | Path, clips: list[MotionClip], manifest: dict, summary: dict) -> dict:
@@ -72,7 +64,7 @@ def write_library(out_dir: str | Path, clips: list[MotionClip], manifest: dict, 
             }
         )
         table.to_parquet(tmp / TABLE_FILE, index=False)
-        files = {name: _sha256(tmp / name) for name in (QPOS_FILE, TABLE_FILE)}
+        files = {name: sha256_file(tmp / name) for name in (QPOS_FILE, TABLE_FILE)}
         data_hash = hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()[:16]
         manifest = dict(
             manifest, format_version=FORMAT_VERSION, files=files, data_hash=data_hash, clips=len(clips)
@@ -117,7 +109,7 @@ def verify_library(lib_dir: str | Path) -> dict:
         path = lib_dir / name
         if not path.exists():
             raise LibraryError(f"{path}: missing (the library is incomplete)")
-        if _sha256(path) != digest:
+        if sha256_file(path) != digest:
             raise LibraryError(f"{path}: content does not match {MANIFEST_FILE} (truncated or modified)")
     return manifest
 

@@ -135,7 +135,10 @@ def multibody_zmp(model, qpos: np.ndarray, fps: float, data=None) -> tuple[np.nd
     fz = force[:, 2]
     safe = np.where(fz > 1e-6, fz, 1.0)
     zmp = np.stack(
-        [root[:, 0] - (torque[:, 1] + root[:, 2] * force[:, 0]) / safe, root[:, 1] - (root[:, 2] * force[:, 1] - torque[:, 0]) / safe],
+        [
+            root[:, 0] - (torque[:, 1] + root[:, 2] * force[:, 0]) / safe,
+            root[:, 1] - (root[:, 2] * force[:, 1] - torque[:, 0]) / safe,
+        ],
         -1,
     )
     zmp[fz <= 1e-6] = root[fz <= 1e-6, :2]
