@@ -51,15 +51,17 @@ def run_collect(
             raise ValueError(
                 f"{out}: holds a dataset of another motion library or collect config; use a new --out directory"
             )
+    # provenance is taken before the run: the code that ran, not the code at the end
+    prov = provenance(
+        {"collect": cfg.to_dict(), "motions": str(motions), "limit": limit},
+        data_hash=lib_manifest["data_hash"],
+        seed=seed,
+    )
     t0 = time.perf_counter()
     run = collect(clips, out, cfg, workers=workers, progress=progress, manifest_extra=extra)
     seconds = time.perf_counter() - t0
     data = load_dataset(out)
     summary = summarise(data, run, seconds, workers)
-    summary["provenance"] = provenance(
-        {"collect": cfg.to_dict(), "motions": str(motions), "limit": limit},
-        data_hash=lib_manifest["data_hash"],
-        seed=seed,
-    )
+    summary["provenance"] = prov
     write_json_atomic(out / "summary.json", summary)
     return summary

@@ -253,6 +253,7 @@ def build_procedural_library(
                 return json.loads((out_dir / "summary.json").read_text()), True
         except (LibraryError, OSError, json.JSONDecodeError):
             pass  # incomplete or stale: regenerate
+    prov = provenance({"source": "procedural", **cfg.to_dict()}, seed=cfg.seed)  # the code that runs
     t0 = time.perf_counter()
     clips, measures = generate(cfg, workers=workers, progress=progress)
     seconds = time.perf_counter() - t0
@@ -260,7 +261,7 @@ def build_procedural_library(
     summary["generation_seconds"] = round(seconds, 2)
     summary["workers"] = workers
     summary["config_hash"] = chash
-    summary["provenance"] = provenance({"source": "procedural", **cfg.to_dict()}, seed=cfg.seed)
+    summary["provenance"] = prov
     manifest = {"source": "procedural", "config": cfg.to_dict(), "config_hash": chash, "mirror": cfg.mirror,
                 "generator_version": GENERATOR_VERSION}  # fmt: skip
     manifest = write_library(out_dir, clips, manifest, summary)
