@@ -8,7 +8,6 @@ poses live here, and nowhere else.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -251,7 +250,3 @@ class MotionClip:
 
 def _mirror_id(clip_id: str) -> str:
     return clip_id[1:] if clip_id.startswith("M") else "M" + clip_id
-
-
-def meta_json(clip: MotionClip) -> str:
-    return json.dumps(clip.meta(), sort_keys=True)

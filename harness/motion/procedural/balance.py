@@ -99,16 +99,6 @@ def plan_com_xy(
     return out[::upsample]
 
 
-def cart_table_zmp(com: np.ndarray, fps: float) -> np.ndarray:
-    """(T, 3) CoM trajectory -> (T, 2) cart-table ZMP (central differences; ends copied)."""
-    h = 1.0 / fps
-    acc = np.zeros_like(com)
-    acc[1:-1] = (com[2:] - 2 * com[1:-1] + com[:-2]) / h**2
-    acc[0], acc[-1] = acc[1], acc[-2]
-    denom = G + acc[:, 2:3]
-    return com[:, :2] - com[:, 2:3] * acc[:, :2] / np.where(np.abs(denom) < 1e-6, 1e-6, denom)
-
-
 def multibody_zmp(model, qpos: np.ndarray, fps: float, data=None) -> tuple[np.ndarray, np.ndarray]:
     """The true ZMP of a motion: (T, 2) floor point where the contact wrench that the
     whole multibody motion needs (``mj_inverse`` on the unactuated root) has no

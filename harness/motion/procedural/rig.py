@@ -171,10 +171,6 @@ def arm_angles(side: str, upper: np.ndarray, fore: np.ndarray) -> tuple[np.ndarr
     return rot.mat_to_euler_xyz(shoulder), np.stack([zeros, zeros, flex], -1)
 
 
-def yaw_rotation(yaw: np.ndarray) -> np.ndarray:
-    return rot.yaw_mat(yaw)
-
-
 def rpy_to_mat(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """World rotation = Rz(yaw) Ry(pitch) Rx(roll), (T,) each -> (T, 3, 3)."""
     zeros = np.zeros_like(roll)

@@ -155,10 +155,6 @@ def foot_tracks(
     return tracks
 
 
-def flight_mask(tracks: dict[str, FootTrack]) -> np.ndarray:
-    return ~tracks["L"].contact & ~tracks["R"].contact
-
-
 def vertical_com(
     t: np.ndarray, flights: list[tuple[float, float]], z_stand: float, crouch: float = 0.12, prep: float = 0.5
 ) -> np.ndarray:
