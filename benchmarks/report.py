@@ -1,4 +1,5 @@
-"""Summarise a pytest-benchmark JSON: control steps/s and the ratio to bare mj_step.
+"""Summarise a pytest-benchmark JSON: control steps/s, the ratio to bare mj_step, and
+the tracking expert's simulated seconds per wall second.
 
 python benchmarks/report.py .tox/bench.json
 """
@@ -14,8 +15,13 @@ def main(path: str) -> None:
     rows = {b["name"]: b for b in bench}
     print(f"{'benchmark':45s} {'mean s':>9s} {'ctrl steps/s':>13s}")
     for name, b in rows.items():
-        steps = b["extra_info"]["control_steps"]
-        print(f"{name:45s} {b['stats']['mean']:9.4f} {steps / b['stats']['mean']:13.1f}")
+        info = b["extra_info"]
+        if "control_steps" in info:
+            print(f"{name:45s} {b['stats']['mean']:9.4f} {info['control_steps'] / b['stats']['mean']:13.1f}")
+        elif "sim_seconds_per_wall_second" in info:
+            print(
+                f"{name:45s} {b['stats']['mean']:9.4f}   sim s / wall s = {info['sim_seconds_per_wall_second']:.1f}"
+            )
     for n in (1, 64):
         bare = rows.get(f"test_bare_mj_step[{n}]")
         env = rows.get(f"test_env_step[{n}-1]")

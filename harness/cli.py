@@ -15,6 +15,8 @@ examples:
   harness data --source humanml3d --humanml3d H3D --amass AMASS --out runs/h3d
                                             convert HumanML3D + AMASS
   harness data show runs/motions --clips 8 --out runs/motions.rrd
+  harness collect --motions runs/motions --out runs/physgt
+                                            track the library in physics (Phys-GT dataset)
   rerun runs/check/rollout.rrd              replay a recording
 """
 
