@@ -93,7 +93,7 @@ def test_collect_finalize_and_resume_give_the_same_dataset(tiny_library, tmp_pat
 def test_killed_collection_resumes_to_the_same_hash(tiny_library, tmp_path):
     """A real interruption (SIGKILL mid-run) then a rerun equals an uninterrupted run."""
     args = [sys.executable, "-m", "harness.cli", "collect", "--motions", str(tiny_library), "--noisy", "1",
-            "--noise-std", "0.01", "--clips", "6", "--workers", "1", "--quiet"]  # fmt: skip
+            "--noise-std", "0.01", "--clips", "10", "--workers", "1", "--quiet"]  # fmt: skip
     env = dict(os.environ, PYTHONPATH=os.getcwd())
     ref = subprocess.run(
         args + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, env=env, timeout=600
@@ -104,8 +104,8 @@ def test_killed_collection_resumes_to_the_same_hash(tiny_library, tmp_path):
         args + ["--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env
     )
     deadline = time.time() + 300
-    while time.time() < deadline and len(list((out / "episodes").glob("*.npz"))) < 3:
-        time.sleep(0.2)
+    while time.time() < deadline and len(list((out / "episodes").glob("*.npz"))) < 2:
+        time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (out / "manifest.json").exists()  # it died before finalizing
