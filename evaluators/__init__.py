@@ -1,1 +1,2 @@
-"""Contrastive text-state evaluator, T2M metrics with CIs, physics metrics: issue 5."""
+"""Evaluators: physics metrics (physics.py) and T2M metrics with 95% CIs (t2m_metrics.py);
+the contrastive text-state evaluator follows (issue 5)."""
