@@ -61,9 +61,9 @@ class Kinematics:
         """(T,) lowest point of the geometry above the floor (m)."""
         return self.extent.lowest(*self.geom_poses(pos, mats))
 
-    def lowest_per_body(self, pos: np.ndarray, mats: np.ndarray) -> np.ndarray:
-        """(T, 24) lowest point of each body's geom."""
-        per_geom = self.extent.lowest_per_geom(*self.geom_poses(pos, mats))
+    def lowest_per_body(self, pos: np.ndarray, mats: np.ndarray, geoms=None) -> np.ndarray:
+        """(T, 24) lowest point of each body's geom (``geoms``: ``geom_poses`` if already computed)."""
+        per_geom = self.extent.lowest_per_geom(*(geoms or self.geom_poses(pos, mats)))
         out = np.full(per_geom.shape[:-1] + (sk.NUM_BODIES,), np.inf)
         out[..., self.geom_body[self.extent.ids]] = per_geom
         return out

@@ -58,7 +58,7 @@ class ClipMeter:
         pos, mats = self.kin.forward(clip.root_pos, clip.local_rotations())
         gx, gm = self.kin.geom_poses(pos, mats)
         lowest = self.kin.extent.lowest(gx, gm)
-        per_body = self.kin.lowest_per_body(pos, mats)
+        per_body = self.kin.lowest_per_body(pos, mats, geoms=(gx, gm))
         skate, skate_frames = foot_skate(per_body, pos)
         qpos = clip.to_qpos()
         # hinge speeds: large values flag Euler-angle flips or gimbal lock of three hinges

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from harness.motion.procedural.plan import FPS, Plan
-from harness.motion.procedural.rig import SIDES, arm_angles, rig, row, rpy_to_mat
+from harness.motion.procedural.rig import SIDES, arm_angles, rig, row, rpy_to_mat, unit
 from harness.motion.procedural.steps import (
     Step,
     bump,
@@ -35,24 +35,20 @@ def direction(az_deg, el_deg) -> np.ndarray:
     return np.stack(np.broadcast_arrays(np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)), -1)
 
 
-def _unit(v):
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
-
-
 def slerp_dirs(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Great-circle interpolation of unit directions (T, 3) by weights (T, 1).
 
     Linear blending of opposite-ish directions passes near zero length (an arm going
     from hanging down to pointing up would swing wildly); slerp keeps a steady arc.
     """
-    a, b = _unit(a), _unit(b)
+    a, b = unit(a), unit(b)
     cos = np.clip(np.sum(a * b, -1, keepdims=True), -1.0, 1.0)
     ang = np.arccos(cos)
     sin = np.sin(ang)
     small = sin < 1e-6
     wa = np.where(small, 1 - w, np.sin((1 - w) * ang) / np.where(small, 1.0, sin))
     wb = np.where(small, w, np.sin(w * ang) / np.where(small, 1.0, sin))
-    return _unit(wa * a + wb * b)
+    return unit(wa * a + wb * b)
 
 
 def lateral(side: str, az_from_side: float = 0.0, el: float = 0.0) -> np.ndarray:
@@ -181,10 +177,10 @@ class Builder:
         for side in SIDES:
             sign = 1.0 if side == first else -1.0
             base = lateral(side, 0.0, -80.0)
-            up = _unit(base + np.radians(sign * swing)[:, None] * np.array([1.0, 0.0, 0.0]))
+            up = unit(base + np.radians(sign * swing)[:, None] * np.array([1.0, 0.0, 0.0]))
             self.upper[side] = up
             bend = np.radians(15.0) * w
-            self.fore[side] = _unit(up + np.tan(bend)[:, None] * np.array([1.0, 0.0, 0.0]))
+            self.fore[side] = unit(up + np.tan(bend)[:, None] * np.array([1.0, 0.0, 0.0]))
 
     def side_steps(self, t0, n_steps, dist=0.22, side="L", t_swing=0.5, t_ds=0.25, height=0.05) -> float:
         """Step-close sideways toward ``side``: the lead foot steps out, the other closes."""
@@ -233,7 +229,7 @@ class Builder:
         self.flight_crouch = 0.05
         self._arm_swing(t0, t_close, period, "R" if first == "L" else "L", amp=25.0)
         for s_ in SIDES:  # jogging arms are bent
-            self.fore[s_] = _unit(
+            self.fore[s_] = unit(
                 self.upper[s_] + window(self.t, t0 - 0.3, t_close + 0.3)[:, None] * np.array([1.2, 0.0, 0.6])
             )
         return t_close

@@ -16,6 +16,7 @@ import numpy as np
 
 from harness.motion.captions import number_word, times_word
 from harness.motion.procedural.builder import Builder, direction, lateral, slerp_dirs
+from harness.motion.procedural.rig import unit
 
 SUBJECTS = ["a person", "a person", "someone", "a man", "a woman", "the person", "a human", "somebody"]
 
@@ -423,10 +424,6 @@ def _pulse(t, t0, dur):
     )
 
 
-def _unit(v):
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
-
-
 @family("kick", "in_place", {"side": ("L", "R"), "reps": (1, 2), "height": ("low", "high")},
         lambda p: [
             "{s} kicks " + ("forward " if p["reps"] == 1 else "twice ") + "with the " + _word(p["side"]) + " leg",
@@ -568,7 +565,7 @@ def arm_circles(p, rng):
             np.sin(sgn * theta)[:, None] * np.array([1.0, 0, 0])
             + (np.cos(theta) - 1)[:, None] * np.array([0, 0, 1.0]) * -1
         )
-        d = _unit(base + circ)
+        d = unit(base + circ)
         b.set_arm(s, t0, t1 + 0.6, d, d, rise=0.6)
     return b
 

@@ -26,8 +26,9 @@ def row(name: str) -> int:
     return sk.BODY_INDEX[name] - 1
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+def unit(v: np.ndarray) -> np.ndarray:
+    """Vectors (..., 3) scaled to unit length (zero vectors stay near zero)."""
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
 
 
 @functools.lru_cache(maxsize=1)
@@ -111,8 +112,8 @@ def leg_ik(
     fwd = np.einsum("tji,tj->ti", pelvis_mat, knee_dir)
 
     def frame(a, b):
-        a = _unit(a)
-        b = _unit(b - np.sum(b * a, -1, keepdims=True) * a)
+        a = unit(a)
+        b = unit(b - np.sum(b * a, -1, keepdims=True) * a)
         return np.stack([a, b, np.cross(a, b)], -1)
 
     f0 = frame(v0, np.broadcast_to([1.0, 0.0, 0.0], v0.shape))
@@ -153,8 +154,8 @@ def arm_angles(side: str, upper: np.ndarray, fore: np.ndarray) -> tuple[np.ndarr
     The elbow flexes about its local z axis (the left one negatively).
     Returns (shoulder, elbow) (T, 3).
     """
-    u = _unit(np.asarray(upper, dtype=np.float64))
-    f = _unit(np.asarray(fore, dtype=np.float64))
+    u = unit(np.asarray(upper, dtype=np.float64))
+    f = unit(np.asarray(fore, dtype=np.float64))
     rest = np.array([0.0, 1.0, 0.0]) if side == "L" else np.array([0.0, -1.0, 0.0])
     swing = _swing(np.broadcast_to(rest, u.shape), u)  # (T, 3, 3)
     default_bend = swing[..., :, 0]  # the neutral frame's flexion side (its local x)
@@ -162,7 +163,7 @@ def arm_angles(side: str, upper: np.ndarray, fore: np.ndarray) -> tuple[np.ndarr
     f_perp = f - cosang[..., None] * u
     d_perp = default_bend - np.sum(default_bend * u, -1, keepdims=True) * u
     # the bend direction follows the forearm when the elbow is bent, the swing otherwise
-    w = _unit(f_perp + 0.02 * _unit(d_perp))
+    w = unit(f_perp + 0.02 * unit(d_perp))
     y_axis = u if side == "L" else -u
     shoulder = np.stack([w, y_axis, np.cross(w, y_axis)], -1)
     angle = np.arccos(cosang)
