@@ -18,6 +18,13 @@ def main(path: str) -> None:
         info = b["extra_info"]
         if "control_steps" in info:
             print(f"{name:45s} {b['stats']['mean']:9.4f} {info['control_steps'] / b['stats']['mean']:13.1f}")
+        elif "latency_ms_per_control_step" in info:
+            print(
+                f"{name:45s} {b['stats']['mean']:9.4f}   {info['latency_ms_per_control_step']:.2f} ms / control step"
+                f" = {info['control_steps_per_second']:.1f} steps/s (1 thread)"
+            )
+        elif "real_time_factor" in info:
+            print(f"{name:45s} {b['stats']['mean']:9.4f}   real-time factor {info['real_time_factor']:.2f}")
         elif "sim_seconds_per_wall_second" in info:
             print(
                 f"{name:45s} {b['stats']['mean']:9.4f}   sim s / wall s = {info['sim_seconds_per_wall_second']:.1f}"

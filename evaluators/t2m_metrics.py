@@ -72,7 +72,8 @@ def fid(generated: np.ndarray, reference: np.ndarray) -> float:
         offset = np.eye(len(s1)) * 1e-6
         covmean = linalg.sqrtm((s1 + offset) @ (s2 + offset))
     covmean = np.real(covmean)
-    return float(np.sum((mu1 - mu2) ** 2) + np.trace(s1) + np.trace(s2) - 2 * np.trace(covmean))
+    value = float(np.sum((mu1 - mu2) ** 2) + np.trace(s1) + np.trace(s2) - 2 * np.trace(covmean))
+    return max(value, 0.0)  # sqrtm round-off gives about -1e-8 for identical sets
 
 
 def diversity(motion: np.ndarray, rng: np.random.Generator, pairs: int = 300) -> float:

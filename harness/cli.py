@@ -17,6 +17,13 @@ examples:
   harness data show runs/motions --clips 8 --out runs/motions.rrd
   harness collect --motions runs/motions --out runs/physgt
                                             track the library in physics (Phys-GT dataset)
+  harness train-evaluator --data runs/physgt --out runs/evaluator
+                                            train the contrastive text-state evaluator
+  harness eval --rollouts DIR --evaluator runs/evaluator
+                                            T2M + physics metrics of saved rollouts
+  harness train --method mind --config cpu  train MIND on runs/physgt (about 30 min on 2 cores)
+  harness run --method mind                 roll out the test captions, metrics, rerun recording
+  harness replay --rollouts runs/run/mind --out mind.rrd
   rerun runs/check/rollout.rrd              replay a recording
 """
 
@@ -96,6 +103,85 @@ def _collect(args: argparse.Namespace) -> int:
         expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
+    return 0
+
+
+def _torch_threads() -> None:
+    # both cores for one process's matrix products (torch's default may count only one)
+    import os
+
+    import torch
+
+    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+
+
+def _train_evaluator(args: argparse.Namespace) -> int:
+    _torch_threads()
+    from evaluators.commands import run_train_evaluator
+
+    summary = run_train_evaluator(
+        args.data, args.out, args.config, _parse_sets(args.set), args.reps, args.restart, not args.quiet
+    )
+    view = {
+        k: summary[k]
+        for k in (
+            "data_hash",
+            "episodes",
+            "selected_epoch",
+            "phys_gt_test",
+            "random_pairing_top1",
+            "train_seconds",
+        )
+    }
+    print(json.dumps(view, indent=2))
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    _torch_threads()
+    from evaluators.commands import run_eval
+
+    summary = run_eval(args.rollouts, args.evaluator, args.out, args.seed, not args.quiet)
+    print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    _torch_threads()
+    from harness.method_commands import run_train
+
+    summary = run_train(
+        args.method, args.config, args.data, args.out, _parse_sets(args.set), not args.quiet, args.stop_after
+    )
+    print(
+        json.dumps(
+            {k: summary[k] for k in ("method", "checkpoint", "data_hash", "wall_seconds_this_run")}, indent=2
+        )
+    )
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    _torch_threads()
+    from harness.method_commands import run_method
+
+    summary = run_method(
+        args.method, args.ckpt, args.out or f"runs/run/{args.method}", args.reps, args.evaluator, args.guidance,
+        args.batch, args.seed, args.max_items, args.mm_texts, args.mm_gens, progress=not args.quiet,
+    )  # fmt: skip
+    view = {
+        k: summary[k]
+        for k in ("method", "metrics", "physics", "fall_rate", "rrd", "wall_seconds")
+        if k in summary
+    }
+    print(json.dumps(view, indent=2))
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from harness.method_commands import run_replay
+
+    print(run_replay(args.rollouts, args.out, args.limit, args.rep, args.group))
     return 0
 
 
@@ -211,12 +297,113 @@ def build_parser() -> argparse.ArgumentParser:
     )
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)
+
+    tev = sub.add_parser(
+        "train-evaluator",
+        help="train the contrastive text-state evaluator on Phys-GT (the judge of every method)",
+        description="Train a state-sequence encoder and a text encoder (own layers over frozen "
+        "all-MiniLM-L6-v2 tokens) with symmetric InfoNCE on the train split's clean rollouts; select "
+        "the epoch on val R-Precision; embed the test split as the FID reference. Writes "
+        "DIR3/evaluator.pt, reference.npz and summary.json (Phys-GT test metrics with 95%% CIs, "
+        "random-pairing R-Precision). An interrupted run resumes from DIR3/last.pt.",
+    )
+    tev.add_argument("--data", required=True, metavar="DIR", help="dataset from `harness collect`")
+    tev.add_argument("--out", required=True, metavar="DIR3", help="evaluator directory")
+    tev.add_argument(
+        "--config", metavar="FILE.toml", help="evaluator config (default configs/evaluator.toml)"
+    )
+    tev.add_argument("--set", action="append", metavar="KEY=VALUE", help="config override (repeatable)")
+    tev.add_argument(
+        "--reps", type=_positive_int, default=20, help="test replications for the CIs (default 20)"
+    )
+    tev.add_argument(
+        "--restart", action="store_true", help="ignore an interrupted run in DIR3 and start over"
+    )
+    tev.add_argument("--quiet", action="store_true", help="no progress bar")
+    tev.set_defaults(func=_train_evaluator)
+
+    ev = sub.add_parser(
+        "eval",
+        help="compute T2M and physics metrics of saved rollouts",
+        description="Read a rollout directory (from `harness run`), compute R-Precision top-1/2/3, "
+        "FID, MM Dist, Diversity (and MModality when the rollouts hold repeated generations) with "
+        "95%% CIs over the replications, and Floating, penetration, foot skating, jerk and the fall "
+        "rate. Writes OUT/summary.json and OUT/metrics.md (OUT defaults to the rollout directory).",
+    )
+    ev.add_argument("--rollouts", required=True, metavar="DIR", help="rollout directory")
+    ev.add_argument(
+        "--evaluator", metavar="DIR3", help="trained evaluator (without it: physics metrics only)"
+    )
+    ev.add_argument("--out", metavar="DIR", help="where to write summary.json and metrics.md")
+    ev.add_argument("--seed", type=int, default=0, help="seed of the metric shuffles (default 0)")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    ev.set_defaults(func=_eval)
+
+    tr = sub.add_parser(
+        "train",
+        help="train a method (behaviour cloning on the Phys-GT dataset)",
+        description="Train a method plugin (entry-point group harness.methods) with a config from "
+        "configs/<method>/<name>.toml (or a TOML path) and --set overrides. Checkpoints go to OUT "
+        "(default runs/<method>/<config>); an interrupted run resumes from OUT/last.pt.",
+    )
+    tr.add_argument("--method", default="mind", help="method name (default mind)")
+    tr.add_argument("--config", default="cpu", help="cpu | paper | FILE.toml (default cpu)")
+    tr.add_argument("--data", default="runs/physgt", metavar="DIR", help="dataset (default runs/physgt)")
+    tr.add_argument("--out", metavar="DIR", help="checkpoint directory (default runs/<method>/<config>)")
+    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="config override (repeatable)")
+    tr.add_argument(
+        "--stop-after", type=_positive_int, metavar="N",
+        help="stop at joint iteration N with a resume point (preemptible jobs); rerun to continue",
+    )  # fmt: skip
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_train)
+
+    run = sub.add_parser(
+        "run",
+        help="roll out a trained method on the test captions and compute every metric",
+        description="Every Phys-GT test episode's caption (one drawn per replication) is rolled out "
+        "in physics from the neutral standing pose for the length of its clip. Writes OUT/rollouts "
+        "(states, body positions, qpos, table), OUT/summary.json (method, metrics with mean and 95%% "
+        "CI, physics, fall_rate, rrd), OUT/metrics.md and OUT/rollouts.rrd (rerun, with captions). "
+        "Without --ckpt / --evaluator it uses runs/<method>/cpu and runs/evaluator, else the small "
+        "checkpoints shipped in checkpoints/.",
+    )
+    run.add_argument("--method", default="mind", help="method name (default mind)")
+    run.add_argument("--ckpt", metavar="PATH", help="checkpoint (model.pt or its directory)")
+    run.add_argument("--evaluator", metavar="DIR3", help="trained evaluator directory")
+    run.add_argument("--out", metavar="DIR", help="output directory (default runs/run/<method>)")
+    run.add_argument(
+        "--reps", type=_positive_int, default=5, help="replications for the CIs (default 5; paper 20)"
+    )
+    run.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the config's)")
+    run.add_argument("--batch", type=_positive_int, default=64, help="parallel environments (default 64)")
+    run.add_argument("--seed", type=int, default=0, help="seed of captions and sampling (default 0)")
+    run.add_argument("--max-items", type=_positive_int, metavar="N", help="only N test captions (quick runs)")
+    run.add_argument(
+        "--mm-texts", type=int, default=0, metavar="N", help="MModality texts (default 0: skip; paper 100)"
+    )
+    run.add_argument(
+        "--mm-gens", type=_positive_int, default=30, metavar="N", help="generations per MModality text (30)"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run)
+
+    rp = sub.add_parser("replay", help="write saved rollouts to a rerun recording with their captions")
+    rp.add_argument("--rollouts", required=True, metavar="DIR", help="rollout directory")
+    rp.add_argument("--out", required=True, metavar="FILE.rrd", help="recording to write")
+    rp.add_argument("--limit", type=_positive_int, default=16, help="rollouts side by side (default 16)")
+    rp.add_argument("--rep", type=int, default=0, help="which replication (default 0)")
+    rp.add_argument("--group", default="main", choices=("main", "mmodality"), help="rollout group")
+    rp.set_defaults(func=_replay)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from harness.provenance import set_command
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    set_command(sys.argv[1:] if argv is None else argv)
     try:
         return args.func(args)
     except ValueError as err:  # bad input: a message, not a traceback

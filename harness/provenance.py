@@ -11,7 +11,14 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-_PACKAGES = ("harness", "mujoco", "numpy", "torch", "rerun-sdk", "pandas", "scipy")
+_PACKAGES = ("harness", "mujoco", "numpy", "torch", "rerun-sdk", "pandas", "scipy", "transformers")
+_ARGS: list[str] | None = None
+
+
+def set_command(args: list[str]) -> None:
+    """The CLI records its arguments here (``sys.argv`` is wrong when ``main`` is called from Python)."""
+    global _ARGS
+    _ARGS = list(args)
 
 
 def code_version() -> str:
@@ -49,13 +56,13 @@ def config_hash(config: dict) -> str:
 def provenance(config: dict, data_hash: str | None = None, seed: int | None = None) -> dict:
     """The block written under ``"provenance"`` in every summary.json."""
     return {
-        "command": " ".join(["harness", *sys.argv[1:]]) if sys.argv else "",
-        "argv": list(sys.argv),
+        "command": " ".join(["harness", *(_ARGS if _ARGS is not None else sys.argv[1:])]),
+        "argv": list(_ARGS) if _ARGS is not None else list(sys.argv),
         "seed": seed,
         "config": config,
         "config_hash": config_hash(config),
         "data_hash": data_hash,
         "code_version": code_version(),
         "packages": package_versions(),
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }

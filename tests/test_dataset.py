@@ -38,6 +38,7 @@ def make_episode(rng, clip: int, variant: int, split: str, frames: int, success=
         max_error_mm=float(rng.uniform(60, 500)), seconds=frames / 30.0,
         states=states.astype(np.float32), actions=actions.astype(np.float32),
         body_pos=body_pos.astype(np.float32), lowest=rng.uniform(-0.01, 0.05, frames).astype(np.float32),
+        qpos=rng.normal(0, 1, (frames, 76)).astype(np.float32),
         extra={"seed": clip * 10 + variant, "expert": {"name": "synthetic"}},
     )  # fmt: skip
 
@@ -104,7 +105,7 @@ def test_episode_round_trip(tmp_path):
         assert getattr(back, name) == getattr(ep, name), name
     for name in ("gmpjpe_mm", "max_error_mm", "seconds", "extra"):
         assert getattr(back, name) == getattr(ep, name), name
-    for name in ("states", "actions", "body_pos", "lowest"):
+    for name in ("states", "actions", "body_pos", "lowest", "qpos"):
         assert getattr(back, name).dtype == np.float32
         np.testing.assert_array_equal(getattr(back, name), getattr(ep, name))
     # float64 input is stored as float32; bad input is refused, naming the field
@@ -168,6 +169,7 @@ def test_failed_episodes_in_table_not_in_arrays(data):
         np.testing.assert_array_equal(data.actions[rows], ep.actions)
         np.testing.assert_array_equal(data.body_pos[rows], ep.body_pos)
         np.testing.assert_array_equal(data.lowest[rows], ep.lowest)
+        np.testing.assert_array_equal(data.qpos[rows], ep.qpos)
     train = data.split_episodes("train")
     assert list(train["episode_id"]) == ["C000_0", "C000_1", "C001_0", "C002_0", "C002_1"]
     assert list(data.split_episodes("train", clean_only=True)["episode_id"]) == ["C000_0", "C001_0", "C002_0"]

@@ -12,6 +12,9 @@ dataset directory:
 * ``actions.npy``   (N, 69) float32: the expert's clean action at each of those states;
 * ``body_pos.npy``  (N, 24, 3) float32: global body positions (for metrics);
 * ``lowest.npy``    (N,) float32: lowest geometry point height (for metrics);
+* ``qpos.npy``      (N, 76) float32: MuJoCo qpos (root xyz, root wxyz quaternion, 69 hinge
+                    angles), so any kinematic quantity (per-geom floor heights, a rerun
+                    replay) can be recomputed by forward kinematics;
 * ``episodes.parquet``  one row per episode, failed ones included: episode_id, clip_id, split,
                     family, captions (list), noisy, noise_std, success, gmpjpe_mm,
                     max_error_mm, seconds, frames, row_offset (-1 if failed), row_count
@@ -43,22 +46,24 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from harness.io import atomic_path, sha256_file, write_json_atomic
+from harness.sim.pose import NQ
 from harness.sim.state import ACTION_DIM, STATE_DIM
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: qpos stored
 NUM_BODIES = 24
 SPLITS = ("train", "val", "test")
 STD_FLOOR = 1e-6
 
 EPISODES_DIR = "episodes"
-STATES_FILE, ACTIONS_FILE, BODY_POS_FILE, LOWEST_FILE = (
+STATES_FILE, ACTIONS_FILE, BODY_POS_FILE, LOWEST_FILE, QPOS_FILE = (
     "states.npy",
     "actions.npy",
     "body_pos.npy",
     "lowest.npy",
+    "qpos.npy",
 )
 TABLE_FILE, STATS_FILE, MANIFEST_FILE = "episodes.parquet", "stats.json", "manifest.json"
-ARRAY_FILES = (STATES_FILE, ACTIONS_FILE, BODY_POS_FILE, LOWEST_FILE)
+ARRAY_FILES = (STATES_FILE, ACTIONS_FILE, BODY_POS_FILE, LOWEST_FILE, QPOS_FILE)
 DATA_FILES = (*ARRAY_FILES, TABLE_FILE, STATS_FILE)
 
 #: per-frame trailing shape of each array, keyed by its Episode field name
@@ -67,12 +72,14 @@ _ARRAYS = {
     "actions": (ACTION_DIM,),
     "body_pos": (NUM_BODIES, 3),
     "lowest": (),
+    "qpos": (NQ,),
 }
 _ARRAY_FILE = {
     "states": STATES_FILE,
     "actions": ACTIONS_FILE,
     "body_pos": BODY_POS_FILE,
     "lowest": LOWEST_FILE,
+    "qpos": QPOS_FILE,
 }
 _ID_RE = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")
 
@@ -121,6 +128,7 @@ class Episode:
     actions: np.ndarray  # (T, 69) float32, the expert's CLEAN action at each state
     body_pos: np.ndarray  # (T, 24, 3) float32 global body positions
     lowest: np.ndarray  # (T,) float32 lowest geometry point height
+    qpos: np.ndarray  # (T, 76) float32 MuJoCo qpos
     extra: dict = field(default_factory=dict)  # JSON-serialisable (seed, expert info ...)
 
     @property

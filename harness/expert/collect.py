@@ -74,7 +74,7 @@ class Tracker:
         rng = np.random.default_rng(_noise_seed(cfg, episode_id))
         t0 = time.perf_counter()
         states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
-        body_pos, lowest = [env.body_positions()[0]], [env.lowest_point()[0]]
+        body_pos, lowest, qpos = [env.body_positions()[0]], [env.lowest_point()[0]], [env.qpos[0].copy()]
         actions, errors = [], []
         success = True
         for k in range(ref.num_frames - 1):
@@ -91,22 +91,20 @@ class Tracker:
             states.append(out.states[0])
             body_pos.append(pos)
             lowest.append(env.lowest_point()[0])
+            qpos.append(env.qpos[0].copy())
         wall = time.perf_counter() - t0
-        n = len(actions) if success else max(len(actions) - 1, 1)
-        # rows pair each state with the clean action taken in it; the final state of a
-        # successful episode has no action and is not stored
+        # rows pair each state with the clean action taken in it: the final state of a
+        # successful episode has no action, the state a failing action led to is not kept
+        n = min(len(states), len(actions))
         states_a = np.asarray(states[:n], dtype=np.float32)
         actions_a = np.asarray(actions[:n], dtype=np.float32)
-        if len(states_a) < n:  # failed on the very first step
-            n = len(states_a)
-            actions_a = actions_a[:n]
         ep = Episode(
             episode_id=episode_id, clip_id=clip.clip_id, split=clip.split, family=clip.family,
             captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noisy else 0.0,
             success=success, gmpjpe_mm=float(np.mean(errors) * 1000) if errors else 0.0,
             max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
             states=states_a, actions=actions_a, body_pos=np.asarray(body_pos[:n], dtype=np.float32),
-            lowest=np.asarray(lowest[:n], dtype=np.float32),
+            lowest=np.asarray(lowest[:n], dtype=np.float32), qpos=np.asarray(qpos[:n], dtype=np.float32),
             extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id)},
         )  # fmt: skip
         return ep, wall, self.env.external_force()

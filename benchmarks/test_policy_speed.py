@@ -1,0 +1,73 @@
+"""MIND's policy latency per control step on CPU, and the real-time factor of closed-loop
+rollouts (policy + physics).
+
+Latency is the time of one ``act`` call (IIP + ADiT, DDIM with CFG, VAE encoding of the
+history) divided by the chunk of actions it returns. Weights are freshly initialised: the
+cost of a forward pass does not depend on their values. One torch thread, so the figure is
+per core (bar: the cpu config at batch 1 runs >= 30 control steps per second).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from harness.config import load
+from harness.data.windows import Normalizer
+from harness.method_commands import config_path
+from harness.rollout.loop import Item, rollout
+from harness.text import MiniLM
+from methods.common.text import TokenCache
+from methods.mind.config import MINDConfig
+from methods.mind.model import MINDModel
+from methods.mind.policy import MINDPolicy
+from methods.mind.vae import IntentVAE
+
+_CACHE = {}
+
+
+def _policy(name: str) -> MINDPolicy:
+    if name not in _CACHE:
+        cfg = load(MINDConfig, config_path("mind", name))
+        torch.manual_seed(0)
+        backbone = _CACHE.setdefault("backbone", MiniLM())
+        model = MINDModel(cfg, backbone.width)
+        vae = IntentVAE(cfg.latent_dim, cfg.downsample, cfg.vae_width, cfg.vae_blocks).eval()
+        stats = {
+            "state_mean": np.zeros(358),
+            "state_std": np.ones(358),
+            "action_min": -np.ones(69),
+            "action_max": np.ones(69),
+        }
+        _CACHE[name] = MINDPolicy(cfg, model, vae, Normalizer.from_stats(stats), torch.zeros(cfg.latent_dim),
+                                  torch.ones(cfg.latent_dim), TokenCache(backbone))  # fmt: skip
+    return _CACHE[name]
+
+
+@pytest.mark.parametrize("batch", [1, 32])
+@pytest.mark.parametrize("config", ["cpu", "paper"])
+def test_policy_latency(benchmark, config, batch):
+    torch.set_num_threads(1)
+    policy = _policy(config)
+    hist = np.zeros((batch, policy.history, 358))
+    with torch.inference_mode():
+        policy.begin(["a person walks forward and waves"] * batch, hist[:, -1], 0)
+        benchmark.pedantic(lambda: policy.act(hist), rounds=5 if config == "paper" else 20, warmup_rounds=1)
+    per_step = benchmark.stats["mean"] / policy.chunk
+    benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
+    benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
+    benchmark.extra_info["torch_threads"] = 1
+
+
+@pytest.mark.parametrize("batch", [1, 32])
+def test_closed_loop_real_time_factor(benchmark, batch):
+    """cpu config, 2 s episodes: simulated seconds per wall second (policy + physics)."""
+    torch.set_num_threads(1)
+    policy = _policy("cpu")
+    items = [Item("a person waves", 60)] * batch
+    benchmark.pedantic(
+        lambda: rollout(policy, [items], batch=batch, progress=False, nthread=1), rounds=2, warmup_rounds=0
+    )
+    benchmark.extra_info["real_time_factor"] = 2.0 / benchmark.stats["mean"]
+    benchmark.extra_info["sim_seconds_per_wall_second_all_envs"] = 2.0 * batch / benchmark.stats["mean"]

@@ -1,0 +1,79 @@
+"""Typed configs: dataclasses filled from a TOML file, then ``--set key=value`` overrides.
+
+Unknown keys and values of the wrong type are refused with the file (or ``--set``) and the
+field named, so a typo in a sweep file fails before hours of training.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def _coerce(cls: type, name: str, value: Any, where: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    kind = hints.get(name)
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+    elif kind is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif kind is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+    elif kind is str:
+        if isinstance(value, str):
+            return value
+    else:  # other annotations (tuples, unions): accept as given
+        return value
+    raise ConfigError(f"{where}: {cls.__name__}.{name} expects {kind.__name__}, got {value!r}")
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: config file not found") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: invalid TOML ({err})") from None
+
+
+def build(cls: type[T], values: dict, where: str) -> T:
+    """``cls(**values)`` with unknown keys and wrong types reported against ``where``."""
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise ConfigError(f"{where}: unknown {cls.__name__} field(s) {unknown}; known: {sorted(fields)}")
+    kwargs = {k: _coerce(cls, k, v, where) for k, v in values.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{where}: {err}") from None
+
+
+def load(cls: type[T], path: str | Path | None = None, overrides: dict | None = None,
+         section: str | None = None) -> T:  # fmt: skip
+    """Defaults <- TOML file (optionally one ``[section]`` of it) <- overrides."""
+    values: dict = {}
+    where = "defaults"
+    if path is not None:
+        data = read_toml(path)
+        if section is not None:
+            data = data.get(section, {})
+        values.update(data)
+        where = str(path)
+    if overrides:
+        values.update(overrides)
+        where = f"{where} + --set {sorted(overrides)}"
+    return build(cls, values, where)

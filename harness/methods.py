@@ -1,0 +1,75 @@
+"""The method plugin interface and its registry (the ``harness.methods`` entry-point group).
+
+A method maps (text, state history) to actions and nothing else: the harness owns the env,
+the rollout loop and the metrics. A plugin is a class with
+
+* ``name``: its registry name; ``config_class``: its typed config dataclass;
+* ``train(data, cfg, out, progress=True, provenance=None, stop_after=None) -> Path | None``:
+  behaviour cloning on a ``PhysDataset``; writes checkpoints under ``out`` (resumable) and
+  returns the final one (None when ``stop_after`` iterations ended this invocation early);
+* ``load(checkpoint, **sampling) -> Policy``: a batched closed-loop policy.
+
+A ``Policy`` has ``history`` (states it wants, h) and ``chunk`` (actions it returns per
+call), and two methods: ``begin(texts, initial_states, seed)`` once per batch of episodes, then
+``act(state_history) -> actions`` with state_history (B, h, 358) raw states, oldest first,
+and actions (B, chunk, 69) PD targets in radians.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+GROUP = "harness.methods"
+#: methods of this source tree, for a checkout that was never pip-installed
+_BUILTIN = {"mind": "methods.mind.plugin:MIND"}
+
+
+class Policy(Protocol):
+    history: int
+    chunk: int
+
+    def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
+        """Start B episodes: captions (B,), initial states (B, 358), a seed for sampling."""
+
+    def act(self, state_history: np.ndarray) -> np.ndarray:
+        """(B, history, 358) raw states, oldest first -> (B, chunk, 69) PD targets."""
+
+
+class Method(Protocol):
+    name: str
+    config_class: type
+
+    @classmethod
+    def train(
+        cls,
+        data,
+        cfg,
+        out: Path,
+        progress: bool = True,
+        provenance: dict | None = None,
+        stop_after: int | None = None,
+    ) -> Path | None: ...
+
+    @classmethod
+    def load(cls, checkpoint: Path, **sampling) -> Policy: ...
+
+
+def available_methods() -> dict[str, str]:
+    """Registry name -> 'module:attr'."""
+    found = dict(_BUILTIN)
+    found.update({ep.name: ep.value for ep in entry_points(group=GROUP)})
+    return found
+
+
+def load_method(name: str) -> type[Method]:
+    import importlib
+
+    methods = available_methods()
+    if name not in methods:
+        raise ValueError(f"unknown method {name!r}; known: {', '.join(sorted(methods))}")
+    module, attr = methods[name].split(":")
+    return getattr(importlib.import_module(module), attr)

@@ -1,0 +1,1 @@
+"""Closed-loop rollouts: the on-disk format shared by ``harness run`` and ``harness eval``."""

@@ -1,0 +1,102 @@
+"""The closed-loop rollout, identical for every method.
+
+Every episode starts from the standardised neutral standing pose at rest and lasts as many
+control steps as its test clip has frames. The policy sees a FIFO of the last ``h`` states,
+filled with the initial state at reset, and returns ``chunk`` actions per call, all of which
+are executed before it is called again. A fall (root below 0.3 m, ``harness.sim.env``) is
+recorded with its frame; the episode runs on to its length so that every method is measured
+over the same horizon.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from harness.methods import Policy
+from harness.rollout.store import Rollout
+from harness.sim.env import HumanoidEnv
+from harness.sim.state import ACTION_DIM, STATE_DIM
+
+
+@dataclass(frozen=True)
+class Item:
+    """One test caption to answer, with the length of its clip."""
+
+    caption: str
+    frames: int
+    clip_id: str = ""
+    family: str = ""
+
+
+def _episode_seed(seed: int, group: str, rep: int, first_item: int) -> int:
+    return int(np.random.SeedSequence([seed, len(group), rep, first_item]).generate_state(1)[0])
+
+
+def rollout(
+    policy: Policy, reps: list[list[Item]], batch: int = 64, seed: int = 0, group: str = "main",
+    progress: bool = True, nthread: int = 0,
+) -> list[Rollout]:  # fmt: skip
+    """Roll out every replication's items in batches of up to ``batch`` envs. Rollout
+    (rep r, item i) answers ``reps[r][i].caption``; the policy's randomness is seeded per
+    batch from (seed, group, rep, first item), so a result does not depend on how many
+    batches ran before it."""
+    if not reps or not all(reps):
+        raise ValueError("no test items to roll out")
+    if any(it.frames < 1 for items in reps for it in items):
+        raise ValueError("every item needs frames >= 1")
+    envs: dict[int, HumanoidEnv] = {}
+    out: list[Rollout] = []
+    total = sum(it.frames for items in reps for it in items)
+    bar = tqdm(total=total, desc=f"rollouts ({group})", unit="frame", disable=not progress)
+    h, chunk = int(policy.history), int(policy.chunk)
+    for rep, items in enumerate(reps):
+        for lo in range(0, len(items), batch):
+            part = items[lo : lo + batch]
+            n = len(part)
+            if n not in envs:
+                envs[n] = HumanoidEnv(n, nthread=nthread)
+            env = envs[n]
+            horizon = max(it.frames for it in part)
+            states = np.zeros((n, horizon, STATE_DIM), np.float32)
+            pos = np.zeros((n, horizon, 24, 3), np.float32)
+            qpos = np.zeros((n, horizon, env.model.nq), np.float32)
+            s0 = env.reset()
+            states[:, 0], pos[:, 0], qpos[:, 0] = s0, env.body_positions(), env.qpos
+            hist = np.repeat(s0[:, None], h, axis=1)
+            fall = np.full(n, -1, np.int64)
+            frames = np.array([it.frames for it in part])
+            shown = 0
+            with torch.inference_mode():
+                policy.begin([it.caption for it in part], s0, _episode_seed(seed, group, rep, lo))
+                t = 1
+                while t < horizon:
+                    actions = np.asarray(policy.act(hist), dtype=np.float64)
+                    if actions.shape != (n, chunk, ACTION_DIM):
+                        raise ValueError(
+                            f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}"
+                        )
+                    for j in range(chunk):
+                        if t >= horizon:
+                            break
+                        step = env.step(actions[:, j])
+                        hist = np.concatenate([hist[:, 1:], step.states[:, None]], axis=1)
+                        states[:, t], pos[:, t], qpos[:, t] = step.states, env.body_positions(), env.qpos
+                        fall[(fall < 0) & step.fallen] = t
+                        t += 1
+                    done = int(np.minimum(frames, t).sum())
+                    bar.update(done - shown)
+                    shown = done
+            for i, it in enumerate(part):
+                f = it.frames
+                fell = 0 <= fall[i] < f
+                out.append(Rollout(
+                    caption=it.caption, states=states[i, :f], body_pos=pos[i, :f], qpos=qpos[i, :f], group=group,
+                    rep=rep, item=lo + i, clip_id=it.clip_id, family=it.family, fallen=bool(fell),
+                    fall_frame=int(fall[i]) if fell else -1,
+                ))  # fmt: skip
+    bar.close()
+    return out

@@ -1,0 +1,38 @@
+"""Rollouts to a rerun recording, each with its caption."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from harness.rollout.store import RolloutSet
+
+
+def log_rollout_set(
+    rs: RolloutSet, path: str | Path, limit: int = 16, group: str = "main", rep: int = 0
+) -> Path:
+    """The first ``limit`` rollouts of (group, rep) side by side; shorter ones hold their
+    last frame. Body orientations come from the stored qpos by forward kinematics."""
+    from harness.motion.kinematics import Kinematics
+    from harness.sim import rotations as rot
+    from harness.sim.model import build_model
+    from harness.sim.pose import qpos_to_local_rotations
+    from harness.viz.rerun_log import log_rollouts
+
+    rows = rs.table[(rs.table["group"] == group) & (rs.table["rep"] == rep)].sort_values("item").head(limit)
+    if rows.empty:
+        raise ValueError(f"{rs.root}: no rollouts in group {group!r}, rep {rep}")
+    kin = Kinematics(build_model())
+    n = int(rows["frames"].max())
+    pos = np.zeros((len(rows), n, 24, 3))
+    quat = np.zeros((len(rows), n, 24, 4))
+    captions = []
+    for i, row in enumerate(rows.itertuples()):
+        p, m = kin.forward(*qpos_to_local_rotations(rs.frames_of("qpos", row)))
+        pad = n - len(p)
+        pos[i] = np.concatenate([p, np.repeat(p[-1:], pad, 0)])
+        q = rot.mat_to_quat(m)
+        quat[i] = np.concatenate([q, np.repeat(q[-1:], pad, 0)])
+        captions.append(f"[{row.rollout_id}{' FELL' if row.fallen else ''}] {row.caption}")
+    return log_rollouts(path, pos, quat, captions)

@@ -1,0 +1,77 @@
+"""DDPM training and DDIM sampling with x0 prediction and classifier-free guidance.
+
+The denoiser is any callable ``model(x_k, k, text_on) -> (x0_hat, hidden)`` (``text_on``: (B,)
+bool, False where the text is masked): it predicts the
+clean sample directly (x0 prediction, as MIND's losses ||x0 - M(x_k, k, c)||^2 and PDP's
+code), and returns its final-layer hidden states, which MIND passes to the next module.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import torch
+
+
+def cosine_alpha_bar(steps: int, s: float = 0.008) -> torch.Tensor:
+    """Squared-cosine schedule (Nichol & Dhariwal): cumulative alpha at k = 0 .. steps-1,
+    betas clipped at 0.999."""
+    t = torch.arange(steps + 1, dtype=torch.float64) / steps
+    f = torch.cos((t + s) / (1 + s) * math.pi / 2) ** 2
+    betas = (1 - f[1:] / f[:-1]).clamp(max=0.999)
+    return torch.cumprod(1 - betas, 0).float()
+
+
+class Diffusion:
+    """``train_steps`` DDPM noise levels; DDIM (eta = 0) over ``sample_steps`` of them."""
+
+    def __init__(self, train_steps: int, sample_steps: int):
+        if not 1 <= sample_steps <= train_steps:
+            raise ValueError(f"sample_steps {sample_steps} must be in [1, train_steps={train_steps}]")
+        self.train_steps, self.sample_steps = int(train_steps), int(sample_steps)
+        self.alpha_bar = cosine_alpha_bar(train_steps)
+        # evenly spaced, ending at k = 0 (the last pass sees an almost clean input)
+        self.timesteps = torch.linspace(train_steps - 1, 0, sample_steps).round().long()
+
+    def sample_k(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        return torch.randint(0, self.train_steps, (n,), generator=generator)
+
+    def q_sample(self, x0: torch.Tensor, k: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """x_k = sqrt(abar_k) x0 + sqrt(1 - abar_k) eps."""
+        ab = self.alpha_bar.to(x0.device)[k].view(-1, *([1] * (x0.dim() - 1)))
+        return ab.sqrt() * x0 + (1 - ab).sqrt() * noise
+
+    def sample(
+        self,
+        denoise: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
+        shape: tuple[int, ...],
+        guidance: float,
+        generator: torch.Generator | None = None,
+        clip: float | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """DDIM from pure noise. Guidance: x0 = x0_u + w (x0_c - x0_u) (w = 1: conditional
+        only, w = 0: text masked); both passes run as one batch of 2B. Returns (x0, hidden,
+        hidden_uncond): the final-layer hidden states of the last pass with text (of the
+        text-masked pass when w = 0) and, when both ran, of the last text-masked pass (else None)."""
+        b = shape[0]
+        x = torch.randn(shape, generator=generator)
+        x0 = hidden = hidden_u = None
+        for i, k_val in enumerate(self.timesteps.tolist()):
+            if guidance in (0.0, 1.0):
+                on = torch.full((b,), guidance == 1.0)
+                x0, hidden = denoise(x, torch.full((b,), k_val, dtype=torch.long), on)
+            else:
+                on = torch.cat([torch.ones(b, dtype=torch.bool), torch.zeros(b, dtype=torch.bool)])
+                both, h = denoise(torch.cat([x, x]), torch.full((2 * b,), k_val, dtype=torch.long), on)
+                x0_c, x0_u = both[:b], both[b:]
+                hidden, hidden_u = h[:b], h[b:]
+                x0 = x0_u + guidance * (x0_c - x0_u)
+            if clip is not None:
+                x0 = x0.clamp(-clip, clip)
+            ab = self.alpha_bar[k_val]
+            if i + 1 < len(self.timesteps):
+                ab_next = self.alpha_bar[int(self.timesteps[i + 1])]
+                eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt().clamp_min(1e-8)
+                x = ab_next.sqrt() * x0 + (1 - ab_next).sqrt() * eps
+        return x0, hidden, hidden_u

@@ -1,0 +1,86 @@
+"""Diffusion transformer (DiT, Peebles & Xie) with cross-attention conditioning.
+
+Each block: adaLN-Zero-modulated self-attention over the noisy tokens, cross-attention to a
+memory of condition tokens (text, states, other modules' hidden states), and an MLP. The
+diffusion step (and, in the AdaLN text-conditioning variant, a pooled text vector) enters
+through the adaptive layer norms; everything else through cross-attention.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+def timestep_features(k: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
+    """(B,) integer steps -> (B, dim) sinusoidal features."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(max_period) * torch.arange(half, dtype=torch.float32, device=k.device) / half)
+    args = k.float()[:, None] * freqs[None]
+    return torch.cat([torch.cos(args), torch.sin(args)], dim=-1)
+
+
+def _modulate(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    return x * (1 + scale[:, None]) + shift[:, None]
+
+
+class DiTBlock(nn.Module):
+    def __init__(self, width: int, heads: int, dropout: float = 0.0, mlp_ratio: int = 4):
+        super().__init__()
+        self.norm1 = nn.LayerNorm(width, elementwise_affine=False, eps=1e-6)
+        self.attn = nn.MultiheadAttention(width, heads, dropout=dropout, batch_first=True)
+        self.norm2 = nn.LayerNorm(width, eps=1e-6)
+        self.cross = nn.MultiheadAttention(width, heads, dropout=dropout, batch_first=True)
+        self.norm3 = nn.LayerNorm(width, elementwise_affine=False, eps=1e-6)
+        self.mlp = nn.Sequential(
+            nn.Linear(width, mlp_ratio * width),
+            nn.GELU(approximate="tanh"),
+            nn.Linear(mlp_ratio * width, width),
+        )
+        self.ada = nn.Sequential(nn.SiLU(), nn.Linear(width, 6 * width))
+        nn.init.zeros_(self.ada[1].weight)  # adaLN-Zero: every block starts as the identity
+        nn.init.zeros_(self.ada[1].bias)
+
+    def forward(self, x: torch.Tensor, c: torch.Tensor, memory: torch.Tensor | None,
+                memory_pad: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
+        s1, sc1, g1, s3, sc3, g3 = self.ada(c).chunk(6, dim=-1)
+        h = _modulate(self.norm1(x), s1, sc1)
+        x = x + g1[:, None] * self.attn(h, h, h, need_weights=False)[0]
+        if memory is not None:
+            h = self.norm2(x)
+            x = x + self.cross(h, memory, memory, key_padding_mask=memory_pad, need_weights=False)[0]
+        h = _modulate(self.norm3(x), s3, sc3)
+        return x + g3[:, None] * self.mlp(h)
+
+
+class DiT(nn.Module):
+    """Denoiser over ``tokens`` tokens of ``in_dim`` features: (x_k (B, N, in_dim), k (B,),
+    memory (B, M, width) or None, memory_pad (B, M) bool True = ignore, cond (B, width) or
+    None) -> (x0_hat (B, N, in_dim), final-layer hidden states (B, N, width))."""
+
+    def __init__(self, in_dim: int, tokens: int, width: int, depth: int, heads: int, dropout: float = 0.0):
+        super().__init__()
+        self.width = width
+        self.inp = nn.Linear(in_dim, width)
+        self.pos = nn.Parameter(torch.randn(1, tokens, width) * 0.02)
+        self.t_mlp = nn.Sequential(nn.Linear(width, width), nn.SiLU(), nn.Linear(width, width))
+        self.blocks = nn.ModuleList([DiTBlock(width, heads, dropout) for _ in range(depth)])
+        self.final_norm = nn.LayerNorm(width, elementwise_affine=False, eps=1e-6)
+        self.final_ada = nn.Sequential(nn.SiLU(), nn.Linear(width, 2 * width))
+        self.out = nn.Linear(width, in_dim)
+        for layer in (self.final_ada[1], self.out):
+            nn.init.zeros_(layer.weight)
+            nn.init.zeros_(layer.bias)
+
+    def forward(self, x: torch.Tensor, k: torch.Tensor, memory: torch.Tensor | None = None,
+                memory_pad: torch.Tensor | None = None, cond: torch.Tensor | None = None):  # fmt: skip
+        c = self.t_mlp(timestep_features(k, self.width))
+        if cond is not None:
+            c = c + cond
+        h = self.inp(x) + self.pos[:, : x.shape[1]]
+        for block in self.blocks:
+            h = block(h, c, memory, memory_pad)
+        shift, scale = self.final_ada(c).chunk(2, dim=-1)
+        return self.out(_modulate(self.final_norm(h), shift, scale)), h

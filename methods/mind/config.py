@@ -1,0 +1,85 @@
+"""MIND's typed config. Field comments say where a value comes from: the paper (MIND,
+appendix A), or our choice where the paper is silent (documented in methods/mind/README.md)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass
+class MINDConfig:
+    # --- architecture (paper: 6 DiT blocks, width 768, 8 heads per module)
+    width: int = 768
+    depth: int = 6
+    heads: int = 8
+    dropout: float = 0.1  # ours
+    text_encoder: str = "minilm"  # paper: CLIP ViT-L/14 ("clip:DIR"); offline default MiniLM
+    text_layers: int = 2  # paper: two-layer transformer text adapter
+    text_cond: str = "crossattn"  # paper; "adaln" is the Table 3 ablation row
+    use_hip: bool = True
+    use_iip: bool = True
+    use_vae: bool = True  # False: HIP/IIP work on raw (z-scored) states
+    # --- intent VAE (paper: 1D causal ResNet, downsampling 4, latent 32, lambda_KL 1e-5)
+    latent_dim: int = 32
+    downsample: int = 4
+    vae_width: int = 256  # ours
+    vae_blocks: int = 1  # ResNet blocks per resolution; ours
+    kl_weight: float = 1e-5
+    vae_iters: int = 20000  # ours
+    vae_batch: int = 256  # ours
+    vae_lr: float = 2e-4  # ours
+    vae_whole_fraction: float = 0.25  # share of VAE batches from HIP's resampled sequences; ours
+    # --- horizons (paper: h = 16, L = 16, action chunk 4, HIP sequences resampled to 16)
+    history: int = 16
+    future: int = 16
+    chunk: int = 4
+    hip_frames: int = 16
+    # --- diffusion (paper silent on steps: ours)
+    train_steps: int = 100
+    sample_steps: int = 10
+    guidance: float = 3.5  # paper
+    text_mask_prob: float = 0.1  # paper
+    hip_hidden: str = "clean"  # how HIP/IIP hidden states are taken in training (README); ours
+    # --- training (paper: batch 448, 80K iterations)
+    iters: int = 80000
+    batch: int = 448
+    lr: float = 1e-4  # ours
+    weight_decay: float = 1e-4
+    warmup: int = 1000
+    grad_clip: float = 1.0
+    ema_decay: float = 0.999
+    include_noisy: bool = True  # PDP-style noisy-state / clean-action episodes
+    checkpoint_every: int = 1000
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def need(cond: bool, msg: str) -> None:
+            if not cond:
+                raise ValueError(f"mind config: {msg}")
+
+        for name in ("width", "depth", "heads", "latent_dim", "history", "future", "chunk", "hip_frames",
+                     "train_steps", "sample_steps", "iters", "batch", "vae_batch", "text_layers"):  # fmt: skip
+            need(int(getattr(self, name)) >= 1, f"{name} = {getattr(self, name)}, expected >= 1")
+        need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
+        need(
+            self.text_cond in ("crossattn", "adaln"), f"text_cond {self.text_cond!r}: 'crossattn' or 'adaln'"
+        )
+        need(self.hip_hidden in ("clean", "noisy"), f"hip_hidden {self.hip_hidden!r}: 'clean' or 'noisy'")
+        need(self.downsample in (1, 2, 4, 8), f"downsample {self.downsample}: 1, 2, 4 or 8")
+        for name in ("history", "future", "hip_frames"):
+            need(
+                getattr(self, name) % self.downsample == 0,
+                f"{name} {getattr(self, name)} is not a multiple of downsample {self.downsample}",
+            )
+        need(self.sample_steps <= self.train_steps, "sample_steps must be <= train_steps")
+        need(0.0 <= self.text_mask_prob < 1.0, f"text_mask_prob {self.text_mask_prob} not in [0, 1)")
+        need(self.vae_iters >= 0, "vae_iters must be >= 0")
+
+    @property
+    def intent_tokens(self) -> tuple[int, int, int]:
+        """(HIP, IIP target, IIP history) token counts."""
+        d = self.downsample if self.use_vae else 1
+        return self.hip_frames // d, self.future // d, self.history // d
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,139 @@
+"""MIND's three jointly trained diffusion modules (paper section 4) and their conditioning.
+
+* HIP: DiT over the holistic intent I_H (the whole episode resampled to ``hip_frames`` and
+  encoded by the frozen VAE), conditioned on text;
+* IIP: DiT over the immediate intent I_I (the next ``future`` states, encoded), conditioned
+  on text, the history intent I_h (the last ``history`` states, encoded) and HIP's
+  final-layer hidden states;
+* ADiT: DiT over the next ``chunk`` actions, conditioned on text, the raw state history and
+  the final-layer hidden states of HIP and IIP.
+
+All conditions reach a module by cross-attention to one memory of tokens, each kind tagged
+with a learned type embedding; with ``text_cond = "adaln"`` the text is left out of the
+memories and its pooled vector joins the diffusion-step embedding in the adaptive norms.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from harness.sim.state import ACTION_DIM, STATE_DIM
+from methods.common.diffusion import Diffusion
+from methods.common.dit import DiT
+from methods.common.text import TextAdapter
+from methods.mind.config import MINDConfig
+
+TEXT, HIST, HIP, IIP, STATES = range(5)
+
+
+class Memory:
+    """Condition tokens (B, M, W) and padding (B, M) (True: ignore), built by concatenation."""
+
+    def __init__(self):
+        self.tokens: list[torch.Tensor] = []
+        self.pads: list[torch.Tensor] = []
+
+    def add(self, tokens: torch.Tensor, pad: torch.Tensor | None = None) -> Memory:
+        self.tokens.append(tokens)
+        self.pads.append(pad if pad is not None else torch.zeros(tokens.shape[:2], dtype=torch.bool))
+        return self
+
+    def build(self) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        if not self.tokens:
+            return None, None
+        return torch.cat(self.tokens, 1), torch.cat(self.pads, 1)
+
+
+class MINDModel(nn.Module):
+    def __init__(self, cfg: MINDConfig, text_dim: int):
+        super().__init__()
+        self.cfg = cfg
+        w = cfg.width
+        intent_dim = cfg.latent_dim if cfg.use_vae else STATE_DIM
+        n_hip, n_iip, n_hist = cfg.intent_tokens
+        self.text = TextAdapter(text_dim, w, cfg.text_layers, cfg.heads, cfg.dropout)
+        self.pooled = nn.Linear(w, w) if cfg.text_cond == "adaln" else None
+        self.kind_embed = nn.Parameter(torch.randn(5, w) * 0.02)
+        self.hip = DiT(intent_dim, n_hip, w, cfg.depth, cfg.heads, cfg.dropout) if cfg.use_hip else None
+        if cfg.use_iip:
+            self.iip = DiT(intent_dim, n_iip, w, cfg.depth, cfg.heads, cfg.dropout)
+            self.hist_proj = nn.Linear(intent_dim, w)
+            self.hist_pos = nn.Parameter(torch.randn(1, n_hist, w) * 0.02)
+        else:
+            self.iip = None
+        self.adit = DiT(ACTION_DIM, cfg.chunk, w, cfg.depth, cfg.heads, cfg.dropout)
+        self.state_proj = nn.Linear(STATE_DIM, w)
+        self.state_pos = nn.Parameter(torch.randn(1, cfg.history, w) * 0.02)
+        self.diffusion = Diffusion(cfg.train_steps, cfg.sample_steps)
+
+    # ------------------------------------------------------------ conditioning
+    def encode_text(self, tokens, mask, text_on):
+        """-> (text memory tokens, pad, adaln vector or None)."""
+        mem, pad, pooled = self.text(tokens, mask, text_on)
+        return mem + self.kind_embed[TEXT], pad, (self.pooled(pooled) if self.pooled is not None else None)
+
+    def _memory(self, text, extra: list[tuple[torch.Tensor, int]]):
+        m = Memory()
+        if self.cfg.text_cond == "crossattn":
+            m.add(text[0], text[1])
+        for tokens, kind in extra:
+            m.add(tokens + self.kind_embed[kind])
+        return m.build()
+
+    def hip_forward(self, x, k, text):
+        mem, pad = self._memory(text, [])
+        return self.hip(x, k, mem, pad, text[2])
+
+    def iip_forward(self, x, k, text, hist_latent, hip_hidden):
+        extra = [(self.hist_proj(hist_latent) + self.hist_pos, HIST)]
+        if hip_hidden is not None:
+            extra.append((hip_hidden, HIP))
+        mem, pad = self._memory(text, extra)
+        return self.iip(x, k, mem, pad, text[2])
+
+    def adit_forward(self, x, k, text, states, hip_hidden, iip_hidden):
+        extra = [(self.state_proj(states) + self.state_pos, STATES)]
+        if hip_hidden is not None:
+            extra.append((hip_hidden, HIP))
+        if iip_hidden is not None:
+            extra.append((iip_hidden, IIP))
+        mem, pad = self._memory(text, extra)
+        return self.adit(x, k, mem, pad, text[2])
+
+    # ------------------------------------------------------------ training
+    def _denoise_loss(self, fn, x0, *cond, weight=None, need_hidden=True):
+        """x0-prediction loss at a random step; returns (loss, hidden for the next module)."""
+        b = len(x0)
+        k = self.diffusion.sample_k(b)
+        noise = torch.randn_like(x0)
+        pred, hidden = fn(self.diffusion.q_sample(x0, k, noise), k, *cond)
+        err = F.mse_loss(pred, x0, reduction="none").mean(-1)  # (B, N)
+        loss = (err * weight).sum() / weight.sum().clamp_min(1.0) if weight is not None else err.mean()
+        if need_hidden and self.cfg.hip_hidden == "clean":
+            # the hidden states that sampling hands on are those of the last, nearly clean
+            # DDIM pass (k = 0): take them from a pass at k = 0 on the clean target
+            zero = torch.zeros(b, dtype=torch.long)
+            _, hidden = fn(self.diffusion.q_sample(x0, zero, noise), zero, *cond)
+        return loss, hidden
+
+    def losses(self, batch: dict) -> dict[str, torch.Tensor]:
+        """batch: text_tokens (B, L, D), text_mask (B, L), text_on (B,), history (B, h, 358)
+        z-scored, actions (B, chunk, 69) in [-1, 1], action_mask (B, chunk), and, with HIP /
+        IIP, hip_x0 (B, n_hip, d), iip_x0 (B, n_iip, d), hist_latent (B, n_hist, d)."""
+        text = self.encode_text(batch["text_tokens"], batch["text_mask"], batch["text_on"])
+        out = {}
+        hip_hidden = iip_hidden = None
+        if self.hip is not None:
+            out["hip"], hip_hidden = self._denoise_loss(self.hip_forward, batch["hip_x0"], text)
+        if self.iip is not None:
+            out["iip"], iip_hidden = self._denoise_loss(
+                self.iip_forward, batch["iip_x0"], text, batch["hist_latent"], hip_hidden
+            )
+        out["adit"], _ = self._denoise_loss(
+            self.adit_forward, batch["actions"], text, batch["history"], hip_hidden, iip_hidden,
+            weight=batch["action_mask"].float(), need_hidden=False,
+        )  # fmt: skip
+        out["total"] = sum(out.values())
+        return out

@@ -1,0 +1,91 @@
+"""MIND at inference (paper, "Training and Inference"): HIP once per episode, then at every
+chunk the history FIFO is encoded, IIP samples the immediate intent and ADiT the actions,
+each with classifier-free guidance."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from harness.data.windows import Normalizer
+from methods.common.text import TokenCache
+from methods.mind.config import MINDConfig
+from methods.mind.model import MINDModel
+from methods.mind.vae import IntentVAE
+
+
+class MINDPolicy:
+    def __init__(self, cfg: MINDConfig, model: MINDModel, vae: IntentVAE | None, norm: Normalizer,
+                 latent_mean: torch.Tensor, latent_std: torch.Tensor, cache: TokenCache,
+                 guidance: float | None = None, sample_steps: int | None = None):  # fmt: skip
+        from methods.common.diffusion import Diffusion
+
+        self.cfg, self.model, self.vae, self.norm = cfg, model.eval(), vae, norm
+        self.latent_mean, self.latent_std = latent_mean, latent_std
+        self.cache = cache
+        self.guidance = float(cfg.guidance if guidance is None else guidance)
+        self.diffusion = Diffusion(cfg.train_steps, int(sample_steps or cfg.sample_steps))
+        self.history, self.chunk = cfg.history, cfg.chunk
+        self._b = 0
+
+    # the guided passes run the text and text-masked branches as one batch of 2B
+    def _pick(self, c, u, on: torch.Tensor):
+        if c is None:
+            return None
+        if len(on) == 2 * self._b:
+            return torch.cat([c, u])
+        return c if bool(on.all()) else u
+
+    def _text(self, on):
+        return tuple(self._pick(c, u, on) for c, u in zip(self.text_c, self.text_u, strict=True))
+
+    def _rep(self, x, on):
+        return torch.cat([x, x]) if len(on) == 2 * self._b else x
+
+    def intent(self, states: torch.Tensor) -> torch.Tensor:
+        """z-scored states (B, T, 358) -> normalised intent tokens (B, T / downsample, d)."""
+        if self.vae is None:
+            return states
+        return (self.vae.encode(states)[0] - self.latent_mean) / self.latent_std
+
+    @torch.inference_mode()
+    def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
+        self._b = len(texts)
+        self.gen = torch.Generator().manual_seed(int(seed))
+        tokens, mask = self.cache.batch(texts)
+        self.text_c = self.model.encode_text(tokens, mask, torch.ones(self._b, dtype=torch.bool))
+        self.text_u = self.model.encode_text(tokens, mask, torch.zeros(self._b, dtype=torch.bool))
+        self.hip_c = self.hip_u = None
+        if self.model.hip is not None:
+            n, d = self.cfg.intent_tokens[0], self.model.hip.out.out_features
+            _, hc, hu = self.diffusion.sample(
+                lambda x, k, on: self.model.hip_forward(x, k, self._text(on)),
+                (self._b, n, d),
+                self.guidance,
+                self.gen,
+            )
+            self.hip_c, self.hip_u = hc, (hu if hu is not None else hc)
+
+    @torch.inference_mode()
+    def act(self, state_history: np.ndarray) -> np.ndarray:
+        b = self._b
+        states = torch.from_numpy(np.asarray(self.norm.norm_state(state_history), np.float32))
+        iip_c = iip_u = None
+        if self.model.iip is not None:
+            hist = self.intent(states)
+            n, d = self.cfg.intent_tokens[1], self.model.iip.out.out_features
+            _, iip_c, iip_u = self.diffusion.sample(
+                lambda x, k, on: self.model.iip_forward(
+                    x, k, self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on)
+                ),
+                (b, n, d), self.guidance, self.gen,
+            )  # fmt: skip
+            iip_u = iip_u if iip_u is not None else iip_c
+        a, _, _ = self.diffusion.sample(
+            lambda x, k, on: self.model.adit_forward(
+                x, k, self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
+                self._pick(iip_c, iip_u, on),
+            ),
+            (b, self.cfg.chunk, self.model.adit.out.out_features), self.guidance, self.gen, clip=1.0,
+        )  # fmt: skip
+        return np.asarray(self.norm.denorm_action(a.numpy()), np.float64)

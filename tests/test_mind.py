@@ -1,0 +1,258 @@
+"""MIND and the shared diffusion core: sampler, DiT, intent VAE, training with resume, the
+policy in the harness rollout loop, ablation switches, text encoders and bad input."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from harness.cli import main
+from harness.methods import available_methods, load_method
+from harness.rollout.loop import Item, rollout
+from methods.common.diffusion import Diffusion, cosine_alpha_bar
+from methods.common.dit import DiT
+from methods.mind.config import MINDConfig
+from methods.mind.plugin import MIND, CheckpointError, read_checkpoint
+from methods.mind.train import LAST, Trainer
+from methods.mind.vae import IntentVAE
+from tests.test_evaluator import make_dataset
+
+TINY = dict(width=32, depth=1, heads=2, text_layers=1, vae_width=32, vae_iters=6, vae_batch=16, iters=6,
+            batch=8, warmup=2, checkpoint_every=3, train_steps=20, sample_steps=4, dropout=0.0)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return make_dataset(tmp_path_factory.mktemp("mind_data") / "physgt")
+
+
+@pytest.fixture(scope="module")
+def trained(data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("mind")
+    return MIND.train(data, MINDConfig(**TINY), out, progress=False)
+
+
+def _exit(argv, capsys) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    return exc.value.code, capsys.readouterr().err
+
+
+def test_cosine_schedule_and_ddim_with_a_perfect_denoiser():
+    ab = cosine_alpha_bar(100)
+    assert torch.all(ab[1:] < ab[:-1]) and 0.99 < ab[0] <= 1.0 and ab[-1] < 1e-3
+    d = Diffusion(100, 10)
+    assert d.timesteps[0] == 99 and d.timesteps[-1] == 0
+    target = torch.randn(3, 4, 5)
+
+    def perfect(x, k, on):
+        return target[: len(x)] if len(x) == 3 else torch.cat([target, target]), torch.zeros(len(x), 4, 8)
+
+    x0, hidden, hidden_u = d.sample(perfect, (3, 4, 5), guidance=1.0)
+    torch.testing.assert_close(x0, target)
+    assert hidden.shape == (3, 4, 8) and hidden_u is None
+
+
+def test_classifier_free_guidance_combines_the_two_branches():
+    d = Diffusion(10, 1)  # one step: the output is the guided x0 itself
+    c, u = torch.full((2, 1, 3), 2.0), torch.full((2, 1, 3), 1.0)
+
+    def branches(x, k, on):
+        return torch.where(on[:, None, None], torch.full_like(x, 2.0), torch.full_like(x, 1.0)), x
+
+    for w in (0.0, 1.0, 3.5):
+        x0, _, _ = d.sample(branches, (2, 1, 3), guidance=w)
+        torch.testing.assert_close(x0, u + w * (c - u))
+
+
+def test_dit_ignores_padded_memory_tokens():
+    torch.manual_seed(0)
+    net = DiT(6, 4, 16, 2, 2).eval()
+    for p in net.parameters():  # leave adaLN-Zero's identity start, so the test sees the attention
+        torch.nn.init.normal_(p, std=0.1)
+    x, k = torch.randn(2, 4, 6), torch.tensor([3, 7])
+    mem = torch.randn(2, 5, 16)
+    pad = torch.zeros(2, 5, dtype=torch.bool)
+    extra = torch.cat([mem, torch.randn(2, 3, 16)], 1)
+    extra_pad = torch.cat([pad, torch.ones(2, 3, dtype=torch.bool)], 1)
+    a, ha = net(x, k, mem, pad)
+    b, hb = net(x, k, extra, extra_pad)
+    torch.testing.assert_close(a, b)
+    torch.testing.assert_close(ha, hb)
+    assert ha.shape == (2, 4, 16)
+
+
+@pytest.mark.parametrize("downsample", [1, 2, 4])
+def test_intent_vae_is_causal_and_downsamples(downsample):
+    torch.manual_seed(0)
+    vae = IntentVAE(latent=8, downsample=downsample, width=16).eval()
+    x = torch.randn(2, 16, 358)
+    mean, logvar = vae.encode(x)
+    assert mean.shape == (2, 16 // downsample, 8) and logvar.shape == mean.shape
+    assert vae.decode(mean).shape == x.shape
+    y = x.clone()
+    y[:, 8:] = torch.randn(2, 8, 358)  # change the second half only
+    changed = vae.encode(y)[0]
+    keep = 8 // downsample
+    torch.testing.assert_close(changed[:, :keep], mean[:, :keep])
+    assert not torch.allclose(changed[:, keep:], mean[:, keep:])
+
+
+def test_training_writes_a_final_checkpoint_and_resumes_exactly(data, trained, tmp_path):
+    ckpt = read_checkpoint(trained, "mind")
+    assert ckpt["iteration"] == TINY["iters"] and ckpt["data_hash"] == data.data_hash
+    assert not (trained.parent / LAST).exists() and "opt" not in ckpt
+    # stopped after 3 joint iterations (a preempted job), then rerun: the same weights
+    cfg = MINDConfig(**TINY)
+    assert Trainer(data, cfg, tmp_path, False, None).run(stop_after=3) is None
+    assert (tmp_path / LAST).exists() and not (tmp_path / "model.pt").exists()
+    with pytest.raises(CheckpointError, match="unfinished training run"):
+        read_checkpoint(tmp_path / LAST, "mind")
+    resumed = torch.load(Trainer(data, cfg, tmp_path, False, None).run(), weights_only=False)
+    full = torch.load(trained, weights_only=False)
+    for k in full["ema"]:
+        torch.testing.assert_close(resumed["ema"][k], full["ema"][k], rtol=0, atol=0)
+    # a resume point of another config is refused
+    (tmp_path / "other").mkdir()
+    Trainer(data, cfg, tmp_path / "other", False, None).run(stop_after=1)
+    with pytest.raises(ValueError, match="another config or dataset"):
+        Trainer(data, MINDConfig(**{**TINY, "lr": 0.5}), tmp_path / "other", False, None).run()
+
+
+def test_policy_rolls_out_in_physics_deterministically(trained):
+    policy = load_method("mind").load(trained)
+    assert (policy.history, policy.chunk) == (16, 4)
+    with torch.no_grad():  # a few iterations leave the zero-initialised outputs near 0: wake them
+        for p in policy.model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    items = [Item("a person waves", 9, "c0", "f0"), Item("a person jumps", 6, "c1", "f1")]
+    a = rollout(policy, [items, items], batch=2, seed=3, progress=False)
+    b = rollout(policy, [items, items], batch=2, seed=3, progress=False)
+    c = rollout(policy, [items, items], batch=2, seed=4, progress=False)
+    assert [r.states.shape for r in a] == [(9, 358), (6, 358), (9, 358), (6, 358)]
+    assert [(r.rep, r.item) for r in a] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    np.testing.assert_array_equal(a[0].states, b[0].states)
+    assert not np.array_equal(a[0].states[-1], c[0].states[-1])
+    np.testing.assert_allclose(a[0].states[0], a[1].states[0])  # both from the neutral pose
+    assert all(r.fall_frame == -1 or r.fallen for r in a)
+
+
+@pytest.mark.parametrize(
+    "switch",
+    [
+        {"text_cond": "adaln"},
+        {"use_iip": False},
+        {"use_hip": False},
+        {"use_vae": False},
+        {"latent_dim": 16, "downsample": 2},
+    ],
+)
+def test_ablation_switches_train_and_act(data, tmp_path, switch):
+    path = MIND.train(
+        data, MINDConfig(**{**TINY, "iters": 2, "vae_iters": 2, **switch}), tmp_path, progress=False
+    )
+    policy = MIND.load(path)
+    policy.begin(["a person waves"], np.zeros((1, 358)), 0)
+    actions = policy.act(np.zeros((1, 16, 358)))
+    assert actions.shape == (1, 4, 69) and np.isfinite(actions).all()
+    assert (policy.model.iip is None) == (switch.get("use_iip") is False)
+    assert (policy.model.hip is None) == (switch.get("use_hip") is False)
+
+
+def test_captions_empty_refused_long_truncated_with_a_warning(trained):
+    policy = MIND.load(trained)
+    with pytest.raises(ValueError, match="caption 1 is empty"):
+        policy.begin(["a person waves", "  "], np.zeros((2, 358)), 0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        policy.begin(["a person waves " * 40], np.zeros((1, 358)), 0)
+    assert any("truncated" in str(w.message) for w in caught)
+
+
+def test_clip_text_encoder_from_a_local_directory(data, tmp_path):
+    from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
+
+    from harness.text import load_backbone
+
+    # a tiny random CLIP text model with the real tokenizer files of the MiniLM package's
+    # vocabulary is not possible; CLIP's BPE tokenizer needs vocab.json + merges.txt
+    vocab = {
+        "<|startoftext|>": 0,
+        "<|endoftext|>": 1,
+        "a</w>": 2,
+        "person</w>": 3,
+        "waves</w>": 4,
+        "jumps</w>": 5,
+    }
+    for i, ch in enumerate("abcdefghijklmnopqrstuvwxyz"):
+        vocab.setdefault(ch, 6 + i)
+        vocab.setdefault(ch + "</w>", 40 + i)
+    (tmp_path / "vocab.json").write_text(json.dumps(vocab))
+    (tmp_path / "merges.txt").write_text("#version: 0.2\n")
+    tok = CLIPTokenizer(str(tmp_path / "vocab.json"), str(tmp_path / "merges.txt"))
+    tok.save_pretrained(tmp_path / "clip")
+    cfg = CLIPTextConfig(vocab_size=len(vocab) + 10, hidden_size=24, intermediate_size=48, num_hidden_layers=1,
+                         num_attention_heads=2, max_position_embeddings=32, eos_token_id=1, bos_token_id=0)  # fmt: skip
+    CLIPTextModel(cfg).save_pretrained(tmp_path / "clip")
+    backbone = load_backbone(f"clip:{tmp_path / 'clip'}")
+    feats, mask = backbone.tokens(["a person waves", "a person jumps"])
+    assert feats.shape[0] == 2 and feats.shape[2] == 24 and mask.dtype == torch.bool
+    path = MIND.train(data, MINDConfig(**{**TINY, "iters": 2, "vae_iters": 2, "text_encoder": f"clip:{tmp_path / 'clip'}"}),
+                      tmp_path / "run", progress=False)  # fmt: skip
+    policy = MIND.load(path)
+    policy.begin(["a person waves"], np.zeros((1, 358)), 0)
+    assert policy.act(np.zeros((1, 16, 358))).shape == (1, 4, 69)
+    with pytest.raises(ValueError, match="no CLIP text model here"):
+        load_backbone(f"clip:{tmp_path}")
+
+
+def test_bad_method_config_and_checkpoint_are_clear_errors(trained, tmp_path, capsys):
+    assert "mind" in available_methods()
+    code, err = _exit(["run", "--method", "nope"], capsys)
+    assert code == 2 and "unknown method 'nope'; known: mind" in err
+    code, err = _exit(["train", "--method", "mind", "--config", "nope"], capsys)
+    assert code == 2 and "no config 'nope'" in err and "cpu" in err and "paper" in err
+    code, err = _exit(["train", "--method", "mind", "--set", "widht=3"], capsys)
+    assert code == 2 and "unknown MINDConfig field(s) ['widht']" in err
+    code, err = _exit(["train", "--method", "mind", "--set", "text_cond=film"], capsys)
+    assert code == 2 and "text_cond 'film'" in err
+    torch.save({"kind": "harness.method/1", "method": "pdp"}, tmp_path / "pdp.pt")
+    with pytest.raises(CheckpointError, match="a checkpoint of method 'pdp', not 'mind'"):
+        MIND.load(tmp_path / "pdp.pt")
+    torch.save({"kind": "something else"}, tmp_path / "x.pt")
+    with pytest.raises(CheckpointError, match="not a harness method checkpoint"):
+        MIND.load(tmp_path / "x.pt")
+    with pytest.raises(CheckpointError, match="no checkpoint here"):
+        MIND.load(tmp_path / "missing")
+
+
+def test_harness_run_end_to_end(data, trained, tmp_path, capsys):
+    """train-evaluator -> run: rollouts, every metric, summary fields, a valid recording."""
+    import subprocess
+
+    from evaluators.contrastive import EvaluatorConfig
+    from evaluators.training import train_evaluator
+    from tests.test_evaluator import TINY as EV_TINY
+
+    train_evaluator(
+        data, tmp_path / "ev", EvaluatorConfig(**{**EV_TINY, "epochs": 2}), reps=2, progress=False
+    )
+    out = tmp_path / "run"
+    argv = ["run", "--method", "mind", "--ckpt", str(trained), "--evaluator", str(tmp_path / "ev"), "--out", str(out),
+            "--reps", "2", "--quiet", "--mm-texts", "3", "--mm-gens", "10"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["method"] == "mind" and summary["comparable"] is True
+    for key in ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality"):
+        assert set(summary["metrics"][key]) == {"mean", "ci"}, key
+    assert summary["metrics"]["pairs_per_rep"] == 40 and summary["rollouts"] == 80
+    assert 0.0 <= summary["fall_rate"] <= 1.0 and "floating_mm" in summary["physics"]
+    assert summary["provenance"]["command"].startswith("harness run --method mind")
+    rrd = out / "rollouts.rrd"
+    assert summary["rrd"] == str(rrd) and rrd.stat().st_size > 0
+    verify = subprocess.run(["rerun", "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    assert main(["replay", "--rollouts", str(out), "--out", str(tmp_path / "r.rrd"), "--limit", "2"]) == 0
+    assert (tmp_path / "r.rrd").stat().st_size > 0
