@@ -32,71 +32,73 @@ class Item:
     family: str = ""
 
 
-def _episode_seed(seed: int, group: str, rep: int, first_item: int) -> int:
-    return int(np.random.SeedSequence([seed, len(group), rep, first_item]).generate_state(1)[0])
+def _batch_seed(seed: int, group: str, batch: int) -> int:
+    return int(np.random.SeedSequence([seed, len(group), batch]).generate_state(1)[0])
 
 
 def rollout(
     policy: Policy, reps: list[list[Item]], batch: int = 64, seed: int = 0, group: str = "main",
     progress: bool = True, nthread: int = 0,
 ) -> list[Rollout]:  # fmt: skip
-    """Roll out every replication's items in batches of up to ``batch`` envs. Rollout
-    (rep r, item i) answers ``reps[r][i].caption``; the policy's randomness is seeded per
-    batch from (seed, group, rep, first item), so a result does not depend on how many
-    batches ran before it."""
+    """Roll out every replication's items in batches of up to ``batch`` envs and return
+    one rollout per (rep r, item i), answering ``reps[r][i].caption``, in that order.
+
+    Batches are cut from all (rep, item) pairs sorted by episode length (longest first), so
+    the envs of a batch end together and no env steps far past its own episode; the
+    policy's randomness is seeded per batch from (seed, group, batch index)."""
     if not reps or not all(reps):
         raise ValueError("no test items to roll out")
     if any(it.frames < 1 for items in reps for it in items):
         raise ValueError("every item needs frames >= 1")
+    jobs = [(rep, i, it) for rep, items in enumerate(reps) for i, it in enumerate(items)]
+    order = sorted(range(len(jobs)), key=lambda j: -jobs[j][2].frames)
     envs: dict[int, HumanoidEnv] = {}
-    out: list[Rollout] = []
-    total = sum(it.frames for items in reps for it in items)
-    bar = tqdm(total=total, desc=f"rollouts ({group})", unit="frame", disable=not progress)
+    done: dict[int, Rollout] = {}
+    bar = tqdm(total=sum(it.frames for _, _, it in jobs), desc=f"rollouts ({group})", unit="frame", disable=not progress)
     h, chunk = int(policy.history), int(policy.chunk)
-    for rep, items in enumerate(reps):
-        for lo in range(0, len(items), batch):
-            part = items[lo : lo + batch]
-            n = len(part)
-            if n not in envs:
-                envs[n] = HumanoidEnv(n, nthread=nthread)
-            env = envs[n]
-            horizon = max(it.frames for it in part)
-            states = np.zeros((n, horizon, STATE_DIM), np.float32)
-            pos = np.zeros((n, horizon, 24, 3), np.float32)
-            qpos = np.zeros((n, horizon, env.model.nq), np.float32)
-            s0 = env.reset()
-            states[:, 0], pos[:, 0], qpos[:, 0] = s0, env.body_positions(), env.qpos
-            hist = np.repeat(s0[:, None], h, axis=1)
-            fall = np.full(n, -1, np.int64)
-            frames = np.array([it.frames for it in part])
-            shown = 0
-            with torch.inference_mode():
-                policy.begin([it.caption for it in part], s0, _episode_seed(seed, group, rep, lo))
-                t = 1
-                while t < horizon:
-                    actions = np.asarray(policy.act(hist), dtype=np.float64)
-                    if actions.shape != (n, chunk, ACTION_DIM):
-                        raise ValueError(
-                            f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}"
-                        )
-                    for j in range(chunk):
-                        if t >= horizon:
-                            break
-                        step = env.step(actions[:, j])
-                        hist = np.concatenate([hist[:, 1:], step.states[:, None]], axis=1)
-                        states[:, t], pos[:, t], qpos[:, t] = step.states, env.body_positions(), env.qpos
-                        fall[(fall < 0) & step.fallen] = t
-                        t += 1
-                    done = int(np.minimum(frames, t).sum())
-                    bar.update(done - shown)
-                    shown = done
-            for i, it in enumerate(part):
-                f = it.frames
-                fell = 0 <= fall[i] < f
-                out.append(Rollout(
-                    caption=it.caption, states=states[i, :f], body_pos=pos[i, :f], qpos=qpos[i, :f], group=group,
-                    rep=rep, item=lo + i, clip_id=it.clip_id, family=it.family, fallen=bool(fell),
-                    fall_frame=int(fall[i]) if fell else -1,
-                ))  # fmt: skip
+    for b, lo in enumerate(range(0, len(order), batch)):
+        ids = order[lo : lo + batch]
+        part = [jobs[j][2] for j in ids]
+        n = len(part)
+        if n not in envs:
+            envs[n] = HumanoidEnv(n, nthread=nthread)
+        env = envs[n]
+        horizon = max(it.frames for it in part)
+        states = np.zeros((n, horizon, STATE_DIM), np.float32)
+        pos = np.zeros((n, horizon, 24, 3), np.float32)
+        qpos = np.zeros((n, horizon, env.model.nq), np.float32)
+        s0 = env.reset()
+        states[:, 0], pos[:, 0], qpos[:, 0] = s0, env.body_positions(), env.qpos
+        hist = np.repeat(s0[:, None], h, axis=1)
+        fall = np.full(n, -1, np.int64)
+        frames = np.array([it.frames for it in part])
+        shown = 0
+        with torch.inference_mode():
+            policy.begin([it.caption for it in part], s0, _batch_seed(seed, group, b))
+            t = 1
+            while t < horizon:
+                actions = np.asarray(policy.act(hist), dtype=np.float64)
+                if actions.shape != (n, chunk, ACTION_DIM):
+                    raise ValueError(f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}")
+                for j in range(chunk):
+                    if t >= horizon:
+                        break
+                    step = env.step(actions[:, j])
+                    hist = np.concatenate([hist[:, 1:], step.states[:, None]], axis=1)
+                    states[:, t], pos[:, t], qpos[:, t] = step.states, env.body_positions(), env.qpos
+                    fall[(fall < 0) & step.fallen] = t
+                    t += 1
+                done_frames = int(np.minimum(frames, t).sum())
+                bar.update(done_frames - shown)
+                shown = done_frames
+        for k, (j, it) in enumerate(zip(ids, part, strict=True)):
+            rep, item, _ = jobs[j]
+            f = it.frames
+            fell = 0 <= fall[k] < f
+            done[j] = Rollout(
+                caption=it.caption, states=states[k, :f], body_pos=pos[k, :f], qpos=qpos[k, :f], group=group,
+                rep=rep, item=item, clip_id=it.clip_id, family=it.family, fallen=bool(fell),
+                fall_frame=int(fall[k]) if fell else -1,
+            )  # fmt: skip
     bar.close()
-    return out
+    return [done[j] for j in range(len(jobs))]
