@@ -66,7 +66,7 @@ def run_eval(rollouts, evaluator=None, out=None, seed: int = 0, progress: bool =
         summary["comparable"] = comparable
     else:
         print("no --evaluator: physics metrics only (train one with `harness train-evaluator`)")
-    summary.update(physics_table(rs, Kinematics(build_model())))
+    summary.update(physics_table(rs, Kinematics(build_model()), progress=progress))
     summary["seconds"] = time.perf_counter() - t0
     summary["provenance"] = prov
     out = Path(out or rollouts)

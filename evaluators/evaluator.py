@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from evaluators.contrastive import ContrastiveEvaluator, EvaluatorConfig
+from harness.data.windows import resample
 from harness.sim.state import STATE_DIM
 from harness.text import MiniLM
 
@@ -45,16 +46,6 @@ def check_sequences(states: Sequence[np.ndarray], what: str = "rollout") -> list
             raise EvaluatorError(f"{what} {i}: states contain NaN or inf (first at frame {bad})")
         out.append(s)
     return out
-
-
-def resample(x: np.ndarray, n: int) -> np.ndarray:
-    """(T, D) -> (n, D) by linear interpolation at n uniform times (endpoints kept)."""
-    if len(x) == 1:
-        return np.repeat(x, n, axis=0)
-    tq = np.linspace(0.0, len(x) - 1, n)
-    i0 = np.minimum(np.floor(tq).astype(np.int64), len(x) - 2)
-    w = (tq - i0)[:, None]
-    return x[i0] * (1.0 - w) + x[i0 + 1] * w
 
 
 def pad_batch(seqs: Sequence[np.ndarray], max_frames: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -36,11 +36,13 @@ def physics_of(kin: Kinematics, qpos: np.ndarray, body_pos: np.ndarray) -> dict[
     }
 
 
-def physics_table(rs: RolloutSet, kin: Kinematics, group: str = "main") -> dict:
+def physics_table(rs: RolloutSet, kin: Kinematics, group: str = "main", progress: bool = False) -> dict:
     """Per-rollout physics metrics, then mean and 95% interval over rollouts; fall rate."""
+    from tqdm import tqdm
+
     rows = rs.group(group)
     values = {k: [] for k in PHYSICS_KEYS}
-    for row in rows.itertuples():
+    for row in tqdm(rows.itertuples(), total=len(rows), desc="physics metrics", disable=not progress):
         m = physics_of(kin, rs.frames_of("qpos", row), rs.frames_of("body_pos", row))
         for k in PHYSICS_KEYS:
             values[k].append(m[k])

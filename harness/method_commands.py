@@ -101,7 +101,8 @@ def run_method(
         raise ValueError(
             f"no {method} checkpoint: pass --ckpt, or train one with `harness train --method {method}`"
         )
-    ev_dir = Path(evaluator) if evaluator else (default_evaluator().parent if default_evaluator() else None)
+    found = default_evaluator()
+    ev_dir = Path(evaluator) if evaluator else (found.parent if found else None)
     if ev_dir is None:
         raise ValueError("no evaluator: pass --evaluator, or train one with `harness train-evaluator`")
     policy = cls.load(ckpt_path, guidance=guidance)

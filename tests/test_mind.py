@@ -176,8 +176,8 @@ def test_clip_text_encoder_from_a_local_directory(data, tmp_path):
 
     from harness.text import load_backbone
 
-    # a tiny random CLIP text model with the real tokenizer files of the MiniLM package's
-    # vocabulary is not possible; CLIP's BPE tokenizer needs vocab.json + merges.txt
+    # no package ships CLIP weights: a tiny random CLIPTextModel with a minimal BPE vocabulary
+    # (vocab.json + merges.txt), saved the way a user would save ViT-L/14's text encoder
     vocab = {
         "<|startoftext|>": 0,
         "<|endoftext|>": 1,

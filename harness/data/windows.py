@@ -210,7 +210,7 @@ class WindowDataset(torch.utils.data.Dataset):
         }
 
 
-def _resample(x: np.ndarray, n: int) -> np.ndarray:
+def resample(x: np.ndarray, n: int) -> np.ndarray:
     """(T, D) -> (n, D) by linear interpolation at n uniform times from frame 0 to T-1
     (both endpoints kept exactly)."""
     frames = len(x)
@@ -248,7 +248,7 @@ def whole_sequences(
         if normalize:
             s = norm.norm_state(s)
         if n_frames is not None:
-            s = _resample(s, int(n_frames))
+            s = resample(s, int(n_frames))
         out.append(
             {
                 "episode": int(idx),

@@ -54,7 +54,12 @@ def rollout(
     order = sorted(range(len(jobs)), key=lambda j: -jobs[j][2].frames)
     envs: dict[int, HumanoidEnv] = {}
     done: dict[int, Rollout] = {}
-    bar = tqdm(total=sum(it.frames for _, _, it in jobs), desc=f"rollouts ({group})", unit="frame", disable=not progress)
+    bar = tqdm(
+        total=sum(it.frames for _, _, it in jobs),
+        desc=f"rollouts ({group})",
+        unit="frame",
+        disable=not progress,
+    )
     h, chunk = int(policy.history), int(policy.chunk)
     for b, lo in enumerate(range(0, len(order), batch)):
         ids = order[lo : lo + batch]
@@ -79,7 +84,9 @@ def rollout(
             while t < horizon:
                 actions = np.asarray(policy.act(hist), dtype=np.float64)
                 if actions.shape != (n, chunk, ACTION_DIM):
-                    raise ValueError(f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}")
+                    raise ValueError(
+                        f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}"
+                    )
                 for j in range(chunk):
                     if t >= horizon:
                         break
