@@ -15,7 +15,7 @@ Directory layout (all arrays float32, rollouts concatenated along the first axis
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -67,7 +67,6 @@ class Rollout:
     family: str = ""
     fallen: bool = False
     fall_frame: int = -1
-    extra: dict = field(default_factory=dict)
 
 
 def _check(i: int, r: Rollout) -> dict[str, np.ndarray]:
