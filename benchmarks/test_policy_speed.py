@@ -17,7 +17,7 @@ from harness.config import load
 from harness.data.windows import Normalizer
 from harness.method_commands import config_path
 from harness.rollout.loop import Item, rollout
-from harness.text import MiniLM
+from harness.text import load_backbone
 from methods.common.text import TokenCache
 from methods.mind.config import MINDConfig
 from methods.mind.model import MINDModel
@@ -31,7 +31,7 @@ def _policy(name: str) -> MINDPolicy:
     if name not in _CACHE:
         cfg = load(MINDConfig, config_path("mind", name))
         torch.manual_seed(0)
-        backbone = _CACHE.setdefault("backbone", MiniLM())
+        backbone = load_backbone("minilm")
         model = MINDModel(cfg, backbone.width)
         vae = IntentVAE(cfg.latent_dim, cfg.downsample, cfg.vae_width, cfg.vae_blocks).eval()
         stats = {

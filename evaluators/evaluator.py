@@ -23,7 +23,7 @@ import torch
 from evaluators.contrastive import ContrastiveEvaluator, EvaluatorConfig
 from harness.data.windows import resample
 from harness.sim.state import STATE_DIM
-from harness.text import MiniLM
+from harness.text import TextBackbone, load_backbone
 
 CHECKPOINT, REFERENCE, SUMMARY, LAST = "evaluator.pt", "reference.npz", "summary.json", "last.pt"
 TEST_ITEMS = "test_items.json"
@@ -73,13 +73,10 @@ class Evaluator:
         self.data_hash = data_hash
         self.reference = reference
         self.root = root
-        self._backbone: MiniLM | None = None
 
     @property
-    def backbone(self) -> MiniLM:
-        if self._backbone is None:
-            self._backbone = MiniLM()
-        return self._backbone
+    def backbone(self) -> TextBackbone:
+        return load_backbone("minilm")
 
     @classmethod
     def load(cls, directory: str | Path) -> Evaluator:

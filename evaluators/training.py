@@ -23,7 +23,7 @@ from evaluators.evaluator import CHECKPOINT, LAST, REFERENCE, SUMMARY, TEST_ITEM
 from evaluators.protocol import random_pairing_top1, t2m_table
 from harness.data.episodes import PhysDataset
 from harness.io import atomic_path, write_json_atomic
-from harness.text import MiniLM
+from harness.text import load_backbone
 
 #: validation retrieval replications per epoch (selection score: mean of top-1..3)
 VAL_REPS = 5
@@ -33,7 +33,7 @@ class Pool:
     """Normalised state sequences of one split with caption ids into a shared caption table."""
 
     def __init__(self, data: PhysDataset, split: str, clean_only: bool, caption_index: dict[str, int],
-                 mean: np.ndarray, std: np.ndarray):  # fmt: skip
+                 ev: Evaluator):  # fmt: skip
         rows = data.split_episodes(split, clean_only=clean_only)
         if len(rows) == 0:
             raise ValueError(
@@ -44,8 +44,7 @@ class Pool:
         self.captions = [np.array([caption_index[c] for c in caps]) for caps in rows["captions"]]
         self.states = []
         for lo, n in zip(rows["row_offset"], rows["row_count"], strict=True):
-            s = np.asarray(data.states[int(lo) : int(lo) + int(n)], np.float32)
-            self.states.append(((s - mean) / std).astype(np.float32))
+            self.states.append(ev.normalise(data.states[int(lo) : int(lo) + int(n)]))
 
     def __len__(self) -> int:
         return len(self.states)
@@ -100,13 +99,15 @@ def train_evaluator(
 
     all_caps = sorted({c for caps in data.episodes["captions"] for c in caps})
     caption_index = {c: i for i, c in enumerate(all_caps)}
-    backbone = MiniLM()
+    backbone = load_backbone("minilm")
     tokens, mask = backbone.token_table(all_caps)
     sent = torch.from_numpy(backbone.sentences(all_caps))
 
-    train = Pool(data, "train", not cfg.include_noisy, caption_index, mean, std)
-    val = Pool(data, "val", True, caption_index, mean, std)
-    test = Pool(data, "test", True, caption_index, mean, std)
+    model = ContrastiveEvaluator(cfg)
+    ev = Evaluator(model, mean, std, data.data_hash)
+    train = Pool(data, "train", not cfg.include_noisy, caption_index, ev)
+    val = Pool(data, "val", True, caption_index, ev)
+    test = Pool(data, "test", True, caption_index, ev)
     for name, pool in (("val", val), ("test", test)):
         if len(pool) < t2m_metrics.BATCH:
             raise ValueError(
@@ -116,8 +117,6 @@ def train_evaluator(
     if len(train) < cfg.batch:
         raise ValueError(f"{data.root}: {len(train)} train episodes, fewer than one batch of {cfg.batch}")
 
-    model = ContrastiveEvaluator(cfg)
-    ev = Evaluator(model, mean, std, data.data_hash)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = len(train) // cfg.batch
     total = steps_per_epoch * cfg.epochs

@@ -19,9 +19,7 @@ class ConfigError(ValueError):
     pass
 
 
-def _coerce(cls: type, name: str, value: Any, where: str) -> Any:
-    hints = typing.get_type_hints(cls)
-    kind = hints.get(name)
+def _coerce(cls: type, kind: Any, name: str, value: Any, where: str) -> Any:
     if kind is bool:
         if isinstance(value, bool):
             return value
@@ -55,23 +53,20 @@ def build(cls: type[T], values: dict, where: str) -> T:
     unknown = sorted(set(values) - fields)
     if unknown:
         raise ConfigError(f"{where}: unknown {cls.__name__} field(s) {unknown}; known: {sorted(fields)}")
-    kwargs = {k: _coerce(cls, k, v, where) for k, v in values.items()}
+    hints = typing.get_type_hints(cls)
+    kwargs = {k: _coerce(cls, hints.get(k), k, v, where) for k, v in values.items()}
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{where}: {err}") from None
 
 
-def load(cls: type[T], path: str | Path | None = None, overrides: dict | None = None,
-         section: str | None = None) -> T:  # fmt: skip
-    """Defaults <- TOML file (optionally one ``[section]`` of it) <- overrides."""
+def load(cls: type[T], path: str | Path | None = None, overrides: dict | None = None) -> T:
+    """Defaults <- TOML file <- overrides."""
     values: dict = {}
     where = "defaults"
     if path is not None:
-        data = read_toml(path)
-        if section is not None:
-            data = data.get(section, {})
-        values.update(data)
+        values.update(read_toml(path))
         where = str(path)
     if overrides:
         values.update(overrides)

@@ -10,6 +10,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -45,3 +47,24 @@ def sha256_file(path: str | os.PathLike) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def frame_arrays(
+    label: str, source, spec: dict[str, tuple], error: type[Exception] = ValueError
+) -> dict[str, np.ndarray]:
+    """The per-frame arrays ``spec`` names (attribute -> trailing shape) of ``source`` as
+    contiguous float32, before they are written: each (T >= 1, *tail), all with the same T,
+    finite. Errors start with ``label`` (e.g. "episode P00012_0")."""
+    out: dict[str, np.ndarray] = {}
+    frames = None
+    for name, tail in spec.items():
+        a = np.ascontiguousarray(getattr(source, name), dtype=np.float32)
+        if a.ndim != 1 + len(tail) or a.shape[1:] != tail or len(a) < 1:
+            raise error(f"{label}: {name} has shape {a.shape}, expected (T>=1, *{tail})")
+        if frames is not None and len(a) != frames:
+            raise error(f"{label}: {name} has {len(a)} frames, states have {frames}")
+        if not np.isfinite(a).all():
+            raise error(f"{label}: {name} contains NaN or inf")
+        frames = len(a)
+        out[name] = a
+    return out

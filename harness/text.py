@@ -14,6 +14,7 @@ never fine-tuned, so its features can be cached.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections.abc import Sequence
 
@@ -146,8 +147,10 @@ class ClipText(TextBackbone):
         self.max_tokens = min(int(max_tokens), int(self.model.config.max_position_embeddings))
 
 
+@functools.lru_cache(maxsize=4)
 def load_backbone(spec: str = "minilm", device: str = "cpu") -> TextBackbone:
-    """``"minilm"`` or ``"clip:DIR"``."""
+    """``"minilm"`` or ``"clip:DIR"``; loaded once per process (the backbones are frozen and
+    only run in inference mode, so the evaluator and a method share one copy)."""
     if spec == "minilm":
         return MiniLM(device)
     if spec.startswith("clip:"):

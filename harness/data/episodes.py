@@ -45,7 +45,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from harness.io import atomic_path, sha256_file, write_json_atomic
+from harness.io import atomic_path, frame_arrays, sha256_file, write_json_atomic
 from harness.sim.pose import NQ
 from harness.sim.state import ACTION_DIM, STATE_DIM
 
@@ -193,19 +193,7 @@ def _check_episode(ep: Episode) -> dict[str, np.ndarray]:
         json.dumps(ep.extra, sort_keys=True)
     except (TypeError, ValueError) as err:
         raise ValueError(f"episode {ep.episode_id}: extra is not JSON-serialisable ({err})") from err
-    arrays = {}
-    frames = None
-    for name, tail in _ARRAYS.items():
-        a = np.ascontiguousarray(getattr(ep, name), dtype=np.float32)
-        if a.ndim != 1 + len(tail) or a.shape[1:] != tail or len(a) < 1:
-            raise ValueError(f"episode {ep.episode_id}: {name} has shape {a.shape}, expected (T>=1, *{tail})")
-        if frames is not None and len(a) != frames:
-            raise ValueError(f"episode {ep.episode_id}: {name} has {len(a)} frames, states have {frames}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"episode {ep.episode_id}: {name} contains NaN or inf")
-        frames = len(a)
-        arrays[name] = a
-    return arrays
+    return frame_arrays(f"episode {ep.episode_id}", ep, _ARRAYS)
 
 
 # ---------------------------------------------------------------------------- episodes

@@ -22,7 +22,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from harness.io import atomic_path, sha256_file, write_json_atomic
+from harness.io import atomic_path, frame_arrays, sha256_file, write_json_atomic
 from harness.sim import skeleton as sk
 from harness.sim.pose import NQ
 from harness.sim.state import STATE_DIM
@@ -72,18 +72,7 @@ class Rollout:
 def _check(i: int, r: Rollout) -> dict[str, np.ndarray]:
     if r.group not in GROUPS:
         raise RolloutError(f"rollout {i}: group {r.group!r} not in {GROUPS}")
-    out, frames = {}, None
-    for name, tail in ARRAYS.items():
-        a = np.ascontiguousarray(getattr(r, name), dtype=np.float32)
-        if a.ndim != 1 + len(tail) or a.shape[1:] != tail or len(a) < 1:
-            raise RolloutError(f"rollout {i}: {name} has shape {a.shape}, expected (T>=1, *{tail})")
-        if frames is not None and len(a) != frames:
-            raise RolloutError(f"rollout {i}: {name} has {len(a)} frames, states have {frames}")
-        if not np.isfinite(a).all():
-            raise RolloutError(f"rollout {i}: {name} contains NaN or inf")
-        frames = len(a)
-        out[name] = a
-    return out
+    return frame_arrays(f"rollout {i}", r, ARRAYS, RolloutError)
 
 
 def write_rollouts(directory: str | Path, rollouts: list[Rollout], manifest: dict) -> dict:
