@@ -304,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train a state-sequence encoder and a text encoder (own layers over frozen "
         "all-MiniLM-L6-v2 tokens) with symmetric InfoNCE on the train split's clean rollouts; select "
         "the epoch on val R-Precision; embed the test split as the FID reference. Writes "
-        "DIR3/evaluator.pt, reference.npz and summary.json (Phys-GT test metrics with 95%% CIs, "
+        "DIR3/evaluator.pt, reference.npz and summary.json (Phys-GT test metrics with 95% CIs, "
         "random-pairing R-Precision). An interrupted run resumes from DIR3/last.pt.",
     )
     tev.add_argument("--data", required=True, metavar="DIR", help="dataset from `harness collect`")
@@ -327,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="compute T2M and physics metrics of saved rollouts",
         description="Read a rollout directory (from `harness run`), compute R-Precision top-1/2/3, "
         "FID, MM Dist, Diversity (and MModality when the rollouts hold repeated generations) with "
-        "95%% CIs over the replications, and Floating, penetration, foot skating, jerk and the fall "
+        "95% CIs over the replications, and Floating, penetration, foot skating, jerk and the fall "
         "rate. Writes OUT/summary.json and OUT/metrics.md (OUT defaults to the rollout directory).",
     )
     ev.add_argument("--rollouts", required=True, metavar="DIR", help="rollout directory")
@@ -363,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="roll out a trained method on the test captions and compute every metric",
         description="Every Phys-GT test episode's caption (one drawn per replication) is rolled out "
         "in physics from the neutral standing pose for the length of its clip. Writes OUT/rollouts "
-        "(states, body positions, qpos, table), OUT/summary.json (method, metrics with mean and 95%% "
+        "(states, body positions, qpos, table), OUT/summary.json (method, metrics with mean and 95% "
         "CI, physics, fall_rate, rrd), OUT/metrics.md and OUT/rollouts.rrd (rerun, with captions). "
         "Without --ckpt / --evaluator it uses runs/<method>/cpu and runs/evaluator, else the small "
         "checkpoints shipped in checkpoints/.",

@@ -90,8 +90,8 @@ def test_mirror_swaps_sides(model):
     p0, _ = kin.forward(clip.root_pos, clip.local_rotations())
     p1, _ = kin.forward(m.root_pos, m.local_rotations())
     flip = np.array([1.0, -1.0, 1.0])
-    # body i of the mirror sits where mirror(i) was, reflected (to within the skeleton's asymmetry)
-    np.testing.assert_allclose(p1, p0[:, sk.MIRROR_INDEX] * flip, atol=0.02)
+    # body i of the mirror sits exactly where mirror(i) was, reflected (the body is symmetric)
+    np.testing.assert_allclose(p1, p0[:, sk.MIRROR_INDEX] * flip, atol=1e-9)
 
 
 def test_caption_mirroring_and_numbers():

@@ -47,6 +47,39 @@ def test_tracks_library_clips(tracker, family):
     assert ep.seconds == pytest.approx(clip.duration, abs=1e-6)
 
 
+def test_a_mirrored_clip_tracks_like_its_source(tracker):
+    # the body is symmetric, so the library's left/right augmentation is exact in physics
+    clip = _family_clip("hop_one_foot")
+    ep, _, _ = tracker.run(clip, clip.clip_id + "_0", noisy=False)
+    mirror, _, _ = tracker.run(clip.mirrored(), "M" + clip.clip_id + "_0", noisy=False)
+    assert ep.success and mirror.success
+    assert mirror.gmpjpe_mm == pytest.approx(ep.gmpjpe_mm, abs=0.5)
+    np.testing.assert_allclose(mirror.body_pos[:, :, 1].mean(), -ep.body_pos[:, :, 1].mean(), atol=1e-3)
+
+
+def test_forward_feedforward_tracks_a_hop_better_than_central_differences():
+    clip = _family_clip("hop_one_foot")
+    errors = {}
+    for ff in ("forward", "central"):
+        ep, _, _ = Tracker(CollectConfig(expert_config={"feedforward": ff})).run(clip, "h_0", noisy=False)
+        errors[ff] = ep.gmpjpe_mm if ep.success else np.inf
+    assert errors["forward"] < errors["central"], errors
+
+
+def test_reference_forward_acceleration_integrates_the_velocities(model):
+    from harness.expert.reference import Reference
+
+    ref = Reference.from_clip(_family_clip("jog"), model)
+    np.testing.assert_allclose(ref.qvel[:-1] + ref.qacc_next[:-1] / 30.0, ref.qvel[1:], atol=1e-9)
+
+
+def test_unknown_feedforward_is_refused(model):
+    from harness.expert.base import load_expert
+
+    with pytest.raises(ValueError, match="feedforward"):
+        load_expert("id_tracker", model, {"feedforward": "backward"})
+
+
 def test_episodes_are_deterministic_and_noise_is_per_episode(tracker):
     clip = _family_clip("raise_both_arms")
     a, _, _ = tracker.run(clip, clip.clip_id + "_1", noisy=True)

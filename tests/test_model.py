@@ -28,6 +28,23 @@ def test_mass_is_human(model):
     assert 60.0 <= total_mass(model) <= 75.0
 
 
+def test_body_is_left_right_symmetric(model):
+    # exact symmetry is what makes mirrored clips physically equivalent to their sources
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    ids = np.arange(1, 25)
+    mirror = ids[sk.MIRROR_INDEX]
+    flip = np.array([1.0, -1.0, 1.0])
+    np.testing.assert_allclose(data.xpos[mirror], data.xpos[ids] * flip, atol=1e-12)
+    np.testing.assert_allclose(model.body_mass[mirror], model.body_mass[ids], rtol=1e-12)
+    np.testing.assert_allclose(model.body_inertia[mirror], model.body_inertia[ids], rtol=1e-9)
+    geom_body = model.geom_bodyid[1:]  # geom 0 is the floor
+    order = np.argsort(geom_body)
+    sizes = model.geom_size[1:][order]
+    np.testing.assert_allclose(sizes[sk.MIRROR_INDEX], sizes, rtol=1e-12)
+    np.testing.assert_allclose(data.geom_xpos[1:][order][sk.MIRROR_INDEX], data.geom_xpos[1:][order] * flip, atol=1e-12)
+
+
 def test_pd_gains_and_effort_limits(model):
     kp = model.actuator_gainprm[:, 0]
     np.testing.assert_array_equal(kp, sk.KP)

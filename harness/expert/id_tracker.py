@@ -3,7 +3,11 @@
 At every 30 Hz control step, for the current simulator state (q, v):
 
 1. desired accelerations a* = a_ref + kp (q_ref (-) q) + kd (v_ref - v) on every DoF,
-   root included (``(-)`` is MuJoCo's differentiatePos on the free joint);
+   root included (``(-)`` is MuJoCo's differentiatePos on the free joint). The
+   feed-forward a_ref is the *forward* difference (v_ref[k+1] - v_ref[k]) / dt: the
+   acceleration that carries the reference over the coming control interval. The
+   central difference lags it by half a frame, which on the default library cost
+   the tracker most hops, jogs and fast walks (``feedforward = "central"`` keeps it);
 2. contact forces at the current floor contacts in linearised friction cones
    (a pyramid of ``cone_edges`` edges, friction ``mu``): f = D beta, beta >= 0;
 3. one bounded least-squares problem over x = (qacc, beta)
@@ -53,6 +57,11 @@ class TrackerConfig:
     lead: float = 0.5  # PD target predicted this fraction of a control interval ahead
     contact_weight: float = 5.0  # weight of "contact points do not accelerate" rows (0: off)
     contact_damping: float = 10.0  # 1/s: those rows ask for qacc = -damping * velocity
+    feedforward: str = "forward"  # reference acceleration: "forward" or "central" differences
+
+    def __post_init__(self):
+        if self.feedforward not in ("forward", "central"):
+            raise ValueError(f"id_tracker feedforward must be 'forward' or 'central', not {self.feedforward!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -110,7 +119,8 @@ class InverseDynamicsTracker:
 
         i = ref.frame(k)
         mujoco.mj_differentiatePos(m, self._dq, 1.0, qpos, ref.qpos[i])
-        a_des = ref.qacc[i] + self._kp * self._dq + self._kd * (ref.qvel[i] - qvel)
+        a_ref = ref.qacc_next[i] if cfg.feedforward == "forward" else ref.qacc[i]
+        a_des = a_ref + self._kp * self._dq + self._kd * (ref.qvel[i] - qvel)
 
         # floor contacts, grouped by body: one 6D Jacobian per touching body, and for
         # every contact point a friction pyramid (3 x edges) mapped to generalized forces

@@ -16,13 +16,16 @@ class Reference:
     """Per-frame targets of one clip at its own fps (30).
 
     qpos (T, 76), qvel (T, 75) (central differences by mj_differentiatePos),
-    qacc (T, 75) (central differences of qvel), body_pos (T, 24, 3) global.
+    qacc (T, 75) (central differences of qvel), qacc_next (T, 75) (forward differences:
+    the constant acceleration that carries qvel[k] to qvel[k + 1]; the last frame
+    repeats), body_pos (T, 24, 3) global.
     """
 
     clip: MotionClip
     qpos: np.ndarray
     qvel: np.ndarray
     qacc: np.ndarray
+    qacc_next: np.ndarray
     body_pos: np.ndarray
 
     @classmethod
@@ -31,8 +34,11 @@ class Reference:
         qpos = clip.to_qpos()
         qvel = clip.to_qvel(model)
         qacc = np.gradient(qvel, 1.0 / clip.fps, axis=0)
+        qacc_next = np.empty_like(qvel)
+        qacc_next[:-1] = np.diff(qvel, axis=0) * clip.fps
+        qacc_next[-1] = qacc_next[-2] if len(qvel) > 1 else 0.0
         pos, _ = kin.forward(clip.root_pos, clip.local_rotations())
-        return cls(clip, qpos, qvel, qacc, pos)
+        return cls(clip, qpos, qvel, qacc, qacc_next, pos)
 
     @property
     def num_frames(self) -> int:

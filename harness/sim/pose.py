@@ -100,10 +100,11 @@ def neutral_qpos(model: mujoco.MjModel) -> np.ndarray:
     """(76,) the neutral standing pose, identical for every method.
 
     SMPL rest pose with the arms lowered by the sides, root at x = y = 0 facing +x,
-    both feet flat with their soles exactly at z = 0. The mean-shape SMPL legs differ
-    by about 2 mm in length, so the pelvis is rolled by the small angle (< 1 degree)
-    that levels both soles, with the hips and the lower trunk counter-rotated so that
-    legs and upper body stay vertical.
+    both feet flat with their soles exactly at z = 0. On an asymmetric table (the raw
+    mean-shape SMPL legs differ by about 2 mm in length) the pelvis is rolled by the
+    small angle (< 1 degree) that levels both soles, with the hips and the lower trunk
+    counter-rotated so that legs and upper body stay vertical; on the simulated,
+    symmetrised body that roll is 0.
     """
     data = mujoco.MjData(model)
 

@@ -50,7 +50,7 @@ _D_KNEE = 1234.567901
 _D = 1000.0
 
 # fmt: off
-BODIES: tuple[Body, ...] = (
+SMPL_BODIES: tuple[Body, ...] = (
     Body("Pelvis", None, (0.0, 0.0, 0.0),
          ("box", (0.083, 0.1069, 0.0722), (-0.0055, 0.0, -0.0121)), _D, 0.0, 0.0),
     Body("L_Hip", "Pelvis", (-0.0068, 0.0695, -0.0914),
@@ -101,6 +101,60 @@ BODIES: tuple[Body, ...] = (
          ("box", (0.0546, 0.0569, 0.0164), (-0.0079, -0.0462, -0.0009)), _D, 300.0, 30.0),
 )
 # fmt: on
+
+
+def _reflect(v) -> tuple:
+    """Reflection y -> -y of a sequence of 3-vectors (flattened)."""
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 3) * np.array([1.0, -1.0, 1.0])
+    return tuple(float(x) for x in v.reshape(-1))
+
+
+def _midline(v) -> tuple:
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 3) * np.array([1.0, 0.0, 1.0])
+    return tuple(float(x) for x in v.reshape(-1))
+
+
+def symmetrised(bodies: tuple[Body, ...]) -> tuple[Body, ...]:
+    """The table made exactly left/right symmetric about the sagittal plane (y = 0).
+
+    The betas = 0 SMPL skeleton is slightly asymmetric (legs differ by ~6 mm in length,
+    the feet's boxes by 1-5 mm). The motion library doubles itself by mirroring clips
+    (``MotionClip.mirrored`` reflects joint rotations), which is only exact on a
+    symmetric body: on the raw table a mirrored clip puts a sole a few mm into or above
+    the floor, and the tracking expert lost 20-50 points of success on mirrored
+    locomotion clips against their sources. So every left body and the reflection of
+    its right twin are averaged (offsets, geoms, density; gains are already equal), the
+    right side is set to the reflection of that average, and midline bodies get y = 0.
+    """
+    by_name = {b.name: b for b in bodies}
+    out = []
+    for b in bodies:
+        kind, a, c = b.geom
+        if b.name[:2] in ("L_", "R_"):
+            left = by_name["L_" + b.name[2:]]
+            right = by_name["R_" + b.name[2:]]
+            lk, la, lc = left.geom
+            _, ra, rc = right.geom
+            offset = (np.asarray(left.offset) + np.asarray(_reflect(right.offset))) / 2
+            if kind == "capsule":
+                geom_a = (la + ra) / 2
+                geom_c = (np.asarray(lc) + np.asarray(_reflect(rc))) / 2
+            else:
+                geom_a = tuple(float(x) for x in (np.asarray(la) + np.asarray(ra)) / 2)
+                geom_c = (np.asarray(lc) + np.asarray(_reflect(rc))) / 2
+            if b.name.startswith("R_"):
+                offset, geom_c = _reflect(offset), _reflect(geom_c)
+            offset = tuple(float(x) for x in np.asarray(offset).reshape(-1))
+            geom_c = tuple(float(x) for x in np.asarray(geom_c).reshape(-1))
+            density = (left.density + right.density) / 2
+            out.append(Body(b.name, b.parent, offset, (kind, geom_a, geom_c), density, b.kp, b.kd))
+        else:
+            out.append(Body(b.name, b.parent, _midline(b.offset), (kind, a, _midline(c)), b.density, b.kp, b.kd))
+    return tuple(out)
+
+
+#: The humanoid actually simulated: the SMPL table, symmetrised (see ``symmetrised``).
+BODIES: tuple[Body, ...] = symmetrised(SMPL_BODIES)
 
 BODY_NAMES: tuple[str, ...] = tuple(b.name for b in BODIES)
 NUM_BODIES = len(BODIES)  # 24
