@@ -42,7 +42,9 @@ def test_body_is_left_right_symmetric(model):
     order = np.argsort(geom_body)
     sizes = model.geom_size[1:][order]
     np.testing.assert_allclose(sizes[sk.MIRROR_INDEX], sizes, rtol=1e-12)
-    np.testing.assert_allclose(data.geom_xpos[1:][order][sk.MIRROR_INDEX], data.geom_xpos[1:][order] * flip, atol=1e-12)
+    np.testing.assert_allclose(
+        data.geom_xpos[1:][order][sk.MIRROR_INDEX], data.geom_xpos[1:][order] * flip, atol=1e-12
+    )
 
 
 def test_pd_gains_and_effort_limits(model):

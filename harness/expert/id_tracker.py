@@ -61,7 +61,9 @@ class TrackerConfig:
 
     def __post_init__(self):
         if self.feedforward not in ("forward", "central"):
-            raise ValueError(f"id_tracker feedforward must be 'forward' or 'central', not {self.feedforward!r}")
+            raise ValueError(
+                f"id_tracker feedforward must be 'forward' or 'central', not {self.feedforward!r}"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -103,15 +103,18 @@ SMPL_BODIES: tuple[Body, ...] = (
 # fmt: on
 
 
+def _floats(v) -> tuple:
+    return tuple(float(x) for x in np.asarray(v, dtype=np.float64).reshape(-1))
+
+
 def _reflect(v) -> tuple:
     """Reflection y -> -y of a sequence of 3-vectors (flattened)."""
-    v = np.asarray(v, dtype=np.float64).reshape(-1, 3) * np.array([1.0, -1.0, 1.0])
-    return tuple(float(x) for x in v.reshape(-1))
+    return _floats(np.asarray(v, dtype=np.float64).reshape(-1, 3) * np.array([1.0, -1.0, 1.0]))
 
 
 def _midline(v) -> tuple:
-    v = np.asarray(v, dtype=np.float64).reshape(-1, 3) * np.array([1.0, 0.0, 1.0])
-    return tuple(float(x) for x in v.reshape(-1))
+    """The same vectors moved onto the sagittal plane (y = 0)."""
+    return _floats(np.asarray(v, dtype=np.float64).reshape(-1, 3) * np.array([1.0, 0.0, 1.0]))
 
 
 def symmetrised(bodies: tuple[Body, ...]) -> tuple[Body, ...]:
@@ -129,27 +132,20 @@ def symmetrised(bodies: tuple[Body, ...]) -> tuple[Body, ...]:
     by_name = {b.name: b for b in bodies}
     out = []
     for b in bodies:
-        kind, a, c = b.geom
+        kind, size, centre = b.geom
+        offset, density = b.offset, b.density
         if b.name[:2] in ("L_", "R_"):
-            left = by_name["L_" + b.name[2:]]
-            right = by_name["R_" + b.name[2:]]
-            lk, la, lc = left.geom
-            _, ra, rc = right.geom
+            left, right = by_name["L_" + b.name[2:]], by_name["R_" + b.name[2:]]
+            size = (np.asarray(left.geom[1]) + np.asarray(right.geom[1])) / 2  # radius or half-extents
+            size = float(size) if kind == "capsule" else _floats(size)
             offset = (np.asarray(left.offset) + np.asarray(_reflect(right.offset))) / 2
-            if kind == "capsule":
-                geom_a = (la + ra) / 2
-                geom_c = (np.asarray(lc) + np.asarray(_reflect(rc))) / 2
-            else:
-                geom_a = tuple(float(x) for x in (np.asarray(la) + np.asarray(ra)) / 2)
-                geom_c = (np.asarray(lc) + np.asarray(_reflect(rc))) / 2
-            if b.name.startswith("R_"):
-                offset, geom_c = _reflect(offset), _reflect(geom_c)
-            offset = tuple(float(x) for x in np.asarray(offset).reshape(-1))
-            geom_c = tuple(float(x) for x in np.asarray(geom_c).reshape(-1))
+            centre = (np.asarray(left.geom[2]) + np.asarray(_reflect(right.geom[2]))) / 2
+            side = _reflect if b.name.startswith("R_") else _floats
+            offset, centre = side(offset), side(centre)
             density = (left.density + right.density) / 2
-            out.append(Body(b.name, b.parent, offset, (kind, geom_a, geom_c), density, b.kp, b.kd))
         else:
-            out.append(Body(b.name, b.parent, _midline(b.offset), (kind, a, _midline(c)), b.density, b.kp, b.kd))
+            offset, centre = _midline(offset), _midline(centre)
+        out.append(Body(b.name, b.parent, offset, (kind, size, centre), density, b.kp, b.kd))
     return tuple(out)
 
 
