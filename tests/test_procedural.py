@@ -127,3 +127,35 @@ def test_mirrored_clip_keeps_split_and_swaps_words(one_per_family):
     assert any(word in c for c in clip.captions)
     assert all(word not in c for c in m.captions) and any(other in c for c in m.captions)
     assert isinstance(m, MotionClip) and m.clip_id == "M" + clip.clip_id
+
+
+def test_jumps_take_off_with_little_pitch_momentum(model):
+    """The flight-momentum correction leaves a jump's pitch angular momentum around its
+    flight a fraction of what the uncorrected plan carries; hops are not corrected."""
+    import mujoco
+
+    from harness.motion.procedural.momentum import flight_windows, pitch_momentum
+    from harness.motion.procedural.plan import realise
+
+    cfg = LibraryConfig()
+    job = next(j for j in plan_jobs(cfg) if j.family == "jump_in_place")
+    fam = FAMILIES[job.family]
+    data = mujoco.MjData(model)
+    peaks = {}
+    for name, momentum in (("raw", None), ("corrected", "default")):
+        plan = fam.build(dict(job.params), np.random.default_rng(job.seed)).plan()
+        assert plan.conserve_flight_momentum
+        qpos = realise(plan) if momentum else realise(plan, momentum=None)
+        ly, _ = pitch_momentum(model, data, qpos)
+        flight = np.asarray(plan.flight, bool)
+        near = np.concatenate(flight_windows(flight, 0.1))  # take-off, flight, landing
+        peaks[name] = np.abs(ly[near]).max()
+    assert peaks["raw"] > 3.0  # kg m^2/s: what made every simulated jump fall
+    assert peaks["corrected"] < 0.5 * peaks["raw"], peaks
+    hop = next(j for j in plan_jobs(cfg) if j.family == "hop_one_foot")
+    assert (
+        not FAMILIES["hop_one_foot"]
+        .build(dict(hop.params), np.random.default_rng(hop.seed))
+        .plan()
+        .conserve_flight_momentum
+    )

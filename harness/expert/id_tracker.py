@@ -188,7 +188,8 @@ class InverseDynamicsTracker:
         else:  # airborne: only the joints can be controlled
             qacc = x[:, 0]
             gen_f = np.zeros(self.nv)
-        tau = (M[6:] @ qacc + h[6:] - gen_f[6:]).clip(-self.effort, self.effort)
+        tau_wanted = M[6:] @ qacc + h[6:] - gen_f[6:]
+        tau = tau_wanted.clip(-self.effort, self.effort)
 
         lead = cfg.lead * self.dt
         v_mid = qvel[6:] + qacc[6:] * lead
@@ -196,6 +197,7 @@ class InverseDynamicsTracker:
         target = q_mid + (tau + self.kd_pd * v_mid) / self.kp_pd
         self.last_info = {
             "contacts": nc,
+            "saturated": int(np.count_nonzero(tau != tau_wanted)),
             "root_residual": float(np.linalg.norm(M[:6] @ qacc + h[:6] - gen_f[:6])),
         }
         return np.clip(target, -np.pi, np.pi)

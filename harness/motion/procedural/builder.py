@@ -76,6 +76,9 @@ class Builder:
         self.neck = np.zeros((self.T, 3))  # roll, pitch, yaw spread over neck/head
         self.com_shift = np.zeros((self.T, 2))
         self.flights: list[tuple[float, float]] = []
+        #: two-foot jumps get their flight pitch momentum cancelled (``momentum.py``); it
+        #: made hops and jogs (short, one-foot flights) track worse, so they do not
+        self.conserve_flight_momentum = False
         self.flight_crouch = 0.12  # crouch depth before / after flights (jumps)
         self.walk_dip = 0.035
         neutral = {s: lateral(s, 0.0, -80.0) for s in SIDES}
@@ -264,6 +267,7 @@ class Builder:
             self.steps.append(Step(side, t_to, t_to + t_fl, target, yaw, height))
             self.feet_now[side] = (target, yaw)
         self.flights.append((t_to, t_to + t_fl))
+        self.conserve_flight_momentum = True
         return t_to + t_fl
 
     def hop(self, side, t_to, t_fl, height=0.05):
@@ -316,6 +320,7 @@ class Builder:
         return Plan(
             feet=feet, pelvis_z=pelvis_z, pelvis_rpy=pelvis_rpy, angles=angles,
             com_z=com_z, flight=flight, com_shift=self.com_shift,
+            conserve_flight_momentum=self.conserve_flight_momentum,
         )  # fmt: skip
 
     def _arms_to_angles(self, angles, pelvis_rpy):

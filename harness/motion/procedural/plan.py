@@ -22,6 +22,7 @@ from scipy.interpolate import interp1d
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from harness.motion.procedural.balance import multibody_zmp, plan_com_xy
+from harness.motion.procedural.momentum import MomentumConfig, flight_windows, pitch_momentum, pitch_offset
 from harness.motion.procedural.rig import SIDES, leg_ik, rig, row, rpy_to_mat
 from harness.sim import rotations as rot
 from harness.sim.pose import qpos_to_local_rotations
@@ -29,6 +30,7 @@ from harness.sim.pose import qpos_to_local_rotations
 FPS = 30.0
 #: keep legs this fraction short of fully straight (the neutral pose is straight)
 REACH_MARGIN = 0.999
+DEFAULT_MOMENTUM = MomentumConfig()
 
 
 @dataclass
@@ -68,6 +70,7 @@ class Plan:
     com_z: np.ndarray | None = None  # (T,) vertical CoM plan (jumps); else from pelvis_z
     flight: np.ndarray | None = None  # (T,) bool: no foot on the ground
     com_shift: np.ndarray | None = None  # (T, 2) extra CoM offset, heading frame (style)
+    conserve_flight_momentum: bool = False  # pelvis-pitch offset around flights (momentum.py)
     info: dict = field(default_factory=dict)
 
     @property
@@ -156,8 +159,42 @@ def _reach_drop(pelvis_pos, pelvis_mat, plan: Plan) -> np.ndarray:
     return np.maximum(drop, 0.0)
 
 
-def realise(plan: Plan, iterations: int = 3, zmp_iterations: int = 2) -> np.ndarray:
+def realise(
+    plan: Plan,
+    iterations: int = 3,
+    zmp_iterations: int = 2,
+    momentum: MomentumConfig | None = DEFAULT_MOMENTUM,
+) -> np.ndarray:
     """Plan -> (T, 76) qpos of a balanced, foot-exact motion.
+
+    Plans that ask for it (``conserve_flight_momentum``: two-foot jumps) then get a
+    pelvis-pitch offset that makes the pitch angular momentum around each flight nearly
+    conserved (``momentum.py``; ``momentum=None`` skips it). ``plan.pelvis_rpy`` is left
+    as given; the offset is in ``plan.info["pitch_offset"]``.
+    """
+    qpos = _realise_balanced(plan, plan.pelvis_rpy, iterations, zmp_iterations)
+    if (
+        momentum is None
+        or not plan.conserve_flight_momentum
+        or plan.flight is None
+        or not np.any(plan.flight)
+    ):
+        return qpos
+    r = rig()
+    windows = flight_windows(np.asarray(plan.flight, bool), momentum.window_s)
+    offset = np.zeros(plan.num_frames)
+    for _ in range(momentum.iterations):
+        ly, iyy = pitch_momentum(r.model, r.data, qpos)
+        offset = pitch_offset(ly, iyy, windows, momentum, current=offset)
+        rpy = plan.pelvis_rpy.copy()
+        rpy[:, 1] += offset
+        qpos = _realise_balanced(plan, rpy, iterations, zmp_iterations)
+    plan.info["pitch_offset"] = offset
+    return qpos
+
+
+def _realise_balanced(plan: Plan, pelvis_rpy: np.ndarray, iterations: int, zmp_iterations: int) -> np.ndarray:
+    """Balance and place ``plan`` with the pelvis orientation ``pelvis_rpy`` (T, 3).
 
     The cart-table model ignores the angular momentum of swinging legs and arms, which
     moves the true ZMP by several centimetres in brisk walking. So after a first
@@ -168,7 +205,7 @@ def realise(plan: Plan, iterations: int = 3, zmp_iterations: int = 2) -> np.ndar
     r = rig()
     t = plan.num_frames
     flight = np.zeros(t, bool) if plan.flight is None else np.asarray(plan.flight, bool)
-    pelvis_mat = rpy_to_mat(plan.pelvis_rpy[:, 0], plan.pelvis_rpy[:, 1], plan.pelvis_rpy[:, 2])
+    pelvis_mat = rpy_to_mat(pelvis_rpy[:, 0], pelvis_rpy[:, 1], pelvis_rpy[:, 2])
     pelvis_offset_z = r.pelvis_height - r.neutral_com[2]
     com_z = plan.com_z if plan.com_z is not None else plan.pelvis_z - pelvis_offset_z
     target = zmp_reference(plan)
