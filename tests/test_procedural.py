@@ -135,20 +135,19 @@ def test_jumps_take_off_with_little_pitch_momentum(model):
     import mujoco
 
     from harness.motion.procedural.momentum import flight_windows, pitch_momentum
-    from harness.motion.procedural.plan import realise
+    from harness.motion.procedural.plan import DEFAULT_MOMENTUM, FPS, realise
 
     cfg = LibraryConfig()
     job = next(j for j in plan_jobs(cfg) if j.family == "jump_in_place")
     fam = FAMILIES[job.family]
     data = mujoco.MjData(model)
     peaks = {}
-    for name, momentum in (("raw", None), ("corrected", "default")):
+    for name, momentum in (("raw", None), ("corrected", DEFAULT_MOMENTUM)):
         plan = fam.build(dict(job.params), np.random.default_rng(job.seed)).plan()
         assert plan.conserve_flight_momentum
-        qpos = realise(plan) if momentum else realise(plan, momentum=None)
-        ly, _ = pitch_momentum(model, data, qpos)
+        ly, _ = pitch_momentum(model, data, realise(plan, momentum=momentum), FPS)
         flight = np.asarray(plan.flight, bool)
-        near = np.concatenate(flight_windows(flight, 0.1))  # take-off, flight, landing
+        near = np.concatenate(flight_windows(flight, 0.1, FPS))  # take-off, flight, landing
         peaks[name] = np.abs(ly[near]).max()
     assert peaks["raw"] > 3.0  # kg m^2/s: what made every simulated jump fall
     assert peaks["corrected"] < 0.5 * peaks["raw"], peaks

@@ -32,8 +32,6 @@ import numpy as np
 
 from harness.sim.pose import qvel_from_qpos
 
-FPS = 30.0
-
 
 @dataclass(frozen=True)
 class MomentumConfig:
@@ -46,37 +44,40 @@ class MomentumConfig:
     iterations: int = 4  # measure -> solve -> re-realise passes
 
 
-def pitch_momentum(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray):
-    """(T, 76) qpos at 30 fps -> (L_y, I_yy), both (T,).
+def pitch_momentum(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, fps: float):
+    """(T, 76) qpos sampled at ``fps`` -> (L_y, I_yy), both (T,).
 
     L_y: world-y angular momentum about the whole-body CoM (kg m^2/s), from the central-
     difference velocities. I_yy: the same for a rigid rotation of the whole pose at 1 rad/s
     about world y, i.e. the composite inertia the pelvis-pitch offset acts through.
+    Only the kinematic stages run: positions, CoM frames, then velocities per query.
     """
-    qvel = qvel_from_qpos(model, qpos, FPS)
+    qvel = qvel_from_qpos(model, qpos, fps)
     t = len(qpos)
     ly, iyy = np.zeros(t), np.zeros(t)
     unit = np.zeros(model.nv)
     for i in range(t):
         data.qpos[:] = qpos[i]
         data.qvel[:] = qvel[i]
-        mujoco.mj_forward(model, data)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
         mujoco.mj_subtreeVel(model, data)
         ly[i] = data.subtree_angmom[1, 1]
-        # the free joint's angular velocity is in the pelvis frame
+        # same pose, new velocity: the free joint's angular velocity is in the pelvis frame
         unit[:] = 0.0
         unit[3:6] = data.xmat[1].reshape(3, 3).T @ np.array([0.0, 1.0, 0.0])
         data.qvel[:] = unit
-        mujoco.mj_forward(model, data)
+        mujoco.mj_comVel(model, data)
         mujoco.mj_subtreeVel(model, data)
         iyy[i] = data.subtree_angmom[1, 1]
     return ly, iyy
 
 
-def flight_windows(flight: np.ndarray, half_width_s: float) -> list[np.ndarray]:
-    """(T,) bool flight mask -> frame indices of each window within ``half_width_s`` of a
-    flight frame (overlapping windows merge)."""
-    t = np.arange(len(flight)) / FPS
+def flight_windows(flight: np.ndarray, half_width_s: float, fps: float) -> list[np.ndarray]:
+    """(T,) bool flight mask at ``fps`` -> frame indices of each window within
+    ``half_width_s`` of a flight frame (overlapping windows merge)."""
+    t = np.arange(len(flight)) / fps
     near = np.zeros(len(flight), bool)
     for i in np.flatnonzero(flight):
         near |= np.abs(t - t[i]) <= half_width_s
@@ -89,6 +90,7 @@ def pitch_offset(
     iyy: np.ndarray,
     windows: list[np.ndarray],
     cfg: MomentumConfig,
+    fps: float,
     current: np.ndarray | None = None,
 ) -> np.ndarray:
     """(T,) pelvis-pitch offset (rad) cancelling the momentum inside ``windows``; 0 outside.
@@ -105,16 +107,16 @@ def pitch_offset(
         if n < 3:
             continue
         i_eff = iyy[seg] / cfg.gain
-        rate_now = np.diff(np.r_[0.0, current[seg]]) * FPS
+        rate_now = np.diff(np.r_[0.0, current[seg]]) * fps
         base = ly[seg] - i_eff * rate_now
-        diff = (np.eye(n, k=1) - np.eye(n))[:-1] * FPS
+        diff = (np.eye(n, k=1) - np.eye(n))[:-1] * fps
         # hard rows: the offset returns to zero (sum of rates) and enters / leaves the
         # window at zero rate, so the reference has no velocity kink at its edges
         hard = np.zeros((3, n))
-        hard[0] = 1.0 / FPS
+        hard[0] = 1.0 / fps
         hard[1, 0] = hard[2, -1] = 1.0
         a = np.vstack([np.diag(i_eff), np.sqrt(cfg.smoothness) * diff, 100.0 * hard])
         b = np.concatenate([-base, np.zeros(n - 1), np.zeros(3)])
         rate = np.linalg.lstsq(a, b, rcond=None)[0]
-        offset[seg] = np.cumsum(rate) / FPS
+        offset[seg] = np.cumsum(rate) / fps
     return offset

@@ -181,11 +181,11 @@ def realise(
     ):
         return qpos
     r = rig()
-    windows = flight_windows(np.asarray(plan.flight, bool), momentum.window_s)
+    windows = flight_windows(np.asarray(plan.flight, bool), momentum.window_s, FPS)
     offset = np.zeros(plan.num_frames)
     for _ in range(momentum.iterations):
-        ly, iyy = pitch_momentum(r.model, r.data, qpos)
-        offset = pitch_offset(ly, iyy, windows, momentum, current=offset)
+        ly, iyy = pitch_momentum(r.model, r.data, qpos, FPS)
+        offset = pitch_offset(ly, iyy, windows, momentum, FPS, current=offset)
         rpy = plan.pelvis_rpy.copy()
         rpy[:, 1] += offset
         qpos = _realise_balanced(plan, rpy, iterations, zmp_iterations)
