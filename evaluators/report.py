@@ -51,7 +51,12 @@ def physics_table(rs: RolloutSet, kin: Kinematics, group: str = "main", progress
         mean, ci = confidence_interval(v)
         out[k] = {"mean": mean, "ci": ci}
     fallen = rows["fallen"].to_numpy(bool)
-    return {"physics": out, "fall_rate": float(fallen.mean()), "rollouts": int(len(rows))}
+    by_family = rows.assign(fallen=fallen).groupby("family", sort=True)["fallen"].mean()
+    return {
+        "physics": out, "fall_rate": float(fallen.mean()), "rollouts": int(len(rows)),
+        # where falls concentrate; "" is the family of rollouts that answer no library clip
+        "fall_rate_by_family": {str(k): float(v) for k, v in by_family.items()},
+    }  # fmt: skip
 
 
 def t2m_of(rs: RolloutSet, ev: Evaluator, seed: int) -> dict:

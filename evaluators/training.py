@@ -42,9 +42,7 @@ class Pool:
         self.episode_ids = list(rows["episode_id"])
         self.clip_ids = np.unique(rows["clip_id"].to_numpy(), return_inverse=True)[1]
         self.captions = [np.array([caption_index[c] for c in caps]) for caps in rows["captions"]]
-        self.states = []
-        for lo, n in zip(rows["row_offset"], rows["row_count"], strict=True):
-            self.states.append(ev.normalise(data.states[int(lo) : int(lo) + int(n)]))
+        self.states = [ev.normalise(data.states[data.episode_rows(e)]) for e in self.episode_ids]
 
     def __len__(self) -> int:
         return len(self.states)

@@ -180,6 +180,7 @@ def test_eval_cli_writes_t2m_and_physics(rollouts, trained, capsys):
     assert summary["method"] == "hold_neutral" and summary["comparable"] is True
     assert summary["metrics"]["reps"] == 2 and summary["metrics"]["pairs_per_rep"] == 32
     assert summary["fall_rate"] == 0.0 and summary["rollouts"] == 64
+    assert summary["fall_rate_by_family"] == {"": 0.0}  # these rollouts answer no library clip
     # standing still on the floor: no floating beyond the tolerance, no jerk to speak of
     assert summary["physics"]["floating_mm"]["mean"] < 1.0
     assert summary["physics"]["max_penetration_mm"]["mean"] < 5.0

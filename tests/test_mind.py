@@ -14,8 +14,11 @@ from harness.method_commands import val_items
 from harness.methods import available_methods, load_method
 from harness.rollout.loop import Item, rollout
 from harness.rollout.store import load_rollouts
+from harness.sim.state import joint_angles
+from harness.text import load_backbone
 from methods.common.diffusion import Diffusion, cosine_alpha_bar
 from methods.common.dit import DiT
+from methods.common.text import TokenCache
 from methods.mind.config import MINDConfig
 from methods.mind.plugin import MIND, CheckpointError, read_checkpoint
 from methods.mind.train import LAST, Trainer
@@ -150,6 +153,7 @@ def test_policy_rolls_out_in_physics_deterministically(trained):
         {"use_hip": False},
         {"use_vae": False},
         {"latent_dim": 16, "downsample": 2},
+        {"action_space": "delta"},
     ],
 )
 def test_ablation_switches_train_and_act(data, tmp_path, switch):
@@ -157,11 +161,48 @@ def test_ablation_switches_train_and_act(data, tmp_path, switch):
         data, MINDConfig(**{**TINY, "iters": 2, "vae_iters": 2, **switch}), tmp_path, progress=False
     )
     policy = MIND.load(path)
-    policy.begin(["a person waves"], np.zeros((1, 358)), 0)
-    actions = policy.act(np.zeros((1, 16, 358)))
+    history = np.asarray(data.states[:16], np.float64)[None]  # real states: "delta" reads joint angles
+    policy.begin(["a person waves"], history[:, 0], 0)
+    actions = policy.act(history)
     assert actions.shape == (1, 4, 69) and np.isfinite(actions).all()
     assert (policy.model.iip is None) == (switch.get("use_iip") is False)
     assert (policy.model.hip is None) == (switch.get("use_hip") is False)
+
+
+def test_history_noise_perturbs_only_the_joint_stage(data, tmp_path):
+    base = dict(TINY, iters=2, checkpoint_every=2)
+    a = torch.load(MIND.train(data, MINDConfig(**base), tmp_path / "a", progress=False), weights_only=False)
+    b = torch.load(
+        MIND.train(data, MINDConfig(**base, history_noise=0.5), tmp_path / "b", progress=False),
+        weights_only=False,
+    )
+    for k in a["vae"]:  # the VAE stage is trained before the noise is used: unchanged
+        torch.testing.assert_close(a["vae"][k], b["vae"][k], rtol=0, atol=0)
+    assert any(not torch.equal(a["ema"][k], b["ema"][k]) for k in a["ema"])
+    with pytest.raises(ValueError, match="history_noise -0.1 must be >= 0"):
+        MINDConfig(**TINY, history_noise=-0.1)
+
+
+def test_delta_actions_are_targets_minus_the_joint_angles_of_the_state(data):
+    from methods.mind.actions import ActionCodec, fit_delta
+    from methods.mind.train import Batches
+
+    cfg = MINDConfig(**TINY, action_space="delta")
+    batches = Batches(data, cfg, TokenCache(load_backbone(cfg.text_encoder)))
+    items = [batches.windows[i] for i in range(8)]
+    acts, now = batches._raw([it["actions"] for it in items], [it["history"][-1] for it in items])
+    codec = batches.codec
+    x = codec.encode(acts, now)
+    np.testing.assert_allclose(codec.decode(x, now), acts, atol=1e-6)
+    # the model's target is the z-scored delta from the current joint angles
+    q = joint_angles(now, data.stats["action_mean"], data.stats["action_std"])
+    np.testing.assert_allclose(x * codec.std + codec.mean, acts - q[:, None], atol=1e-6)
+    fitted = fit_delta(acts, now, data.stats)
+    np.testing.assert_allclose(fitted["mean"], (acts - q[:, None]).reshape(-1, 69).mean(0))
+    absolute = ActionCodec("absolute", batches.norm, data.stats)
+    np.testing.assert_allclose(absolute.decode(absolute.encode(acts, now), now), acts, atol=1e-5)
+    with pytest.raises(ValueError, match="action_space 'joint': 'absolute' or 'delta'"):
+        MINDConfig(**TINY, action_space="joint")
 
 
 def test_captions_empty_refused_long_truncated_with_a_warning(trained):
@@ -258,6 +299,15 @@ def test_harness_run_end_to_end(data, trained, tmp_path, capsys):
         assert set(summary["metrics"][key]) == {"mean", "ci"}, key
     assert summary["metrics"]["pairs_per_rep"] == 40 and summary["rollouts"] == 80
     assert 0.0 <= summary["fall_rate"] <= 1.0 and "floating_mm" in summary["physics"]
+    # per-family fall rates over the library families of the test clips, consistent with the total
+    table = load_rollouts(out).group("main")
+    assert (
+        set(summary["fall_rate_by_family"]) == set(table["family"])
+        and "" not in summary["fall_rate_by_family"]
+    )
+    counts = table["family"].value_counts()
+    fell = sum(summary["fall_rate_by_family"][f] * n for f, n in counts.items())
+    assert fell == pytest.approx(summary["fall_rate"] * len(table))
     assert summary["provenance"]["command"].startswith("harness run --method mind")
     rrd = out / "rollouts.rrd"
     assert summary["rrd"] == str(rrd) and rrd.stat().st_size > 0
@@ -299,3 +349,57 @@ def test_action_guidance_follows_guidance_unless_set(trained):
     assert MIND.load(trained, guidance=0.0).action_guidance == 0.0  # text masked everywhere
     p = MIND.load(trained, action_guidance=1.0)
     assert (p.guidance, p.action_guidance) == (3.5, 1.0)
+
+
+class _ExpertLookup:
+    """A Policy that answers with the expert's recorded actions for the state it is in."""
+
+    history, chunk = 16, 4
+
+    def __init__(self, data):
+        self.states, self.actions = np.asarray(data.states), np.asarray(data.actions)
+
+    def begin(self, texts, initial_states, seed):
+        pass
+
+    def act(self, state_history):
+        idx = [int(np.flatnonzero((self.states == s).all(1))[0]) for s in state_history[:, -1]]
+        return np.stack([self.actions[i : i + self.chunk] for i in idx]).astype(np.float64)
+
+
+def _acting_dataset(root):
+    """make_dataset's layout, with a distinct random action in every frame."""
+    from dataclasses import replace
+
+    from harness.data.episodes import finalize, load_dataset, write_episode
+    from tests.test_evaluator import _episode
+
+    rng, order = np.random.default_rng(3), []
+    for fam in range(6):
+        signature = rng.normal(size=358)
+        for k, split in enumerate(("train", "val", "val")):
+            ep = _episode(rng, fam, k, split, signature)
+            ep = replace(ep, actions=rng.normal(size=ep.actions.shape).astype(np.float32))
+            write_episode(root, ep)
+            order.append(ep.episode_id)
+    finalize(root, order, {"synthetic": True})
+    return load_dataset(root)
+
+
+def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained, tmp_path):
+    from evaluators.teacher_forced import action_error, main, windows
+
+    data = _acting_dataset(tmp_path / "physgt")
+    win = windows(data, "val", 24, 16, 4, seed=0)
+    assert win["history"].shape == (24, 16, 358) and win["actions"].shape == (24, 4, 69)
+    zero = action_error(_ExpertLookup(data), win)
+    assert zero["rms_rad"] == 0.0 and zero["legs_rms_rad"] == 0.0
+    # one frame late is not the expert: the alignment of history and chunk is what is checked
+    late = _ExpertLookup(data)
+    late.actions = np.roll(late.actions, 1, axis=0)
+    assert action_error(late, win)["rms_rad"] > 0.5
+    out = tmp_path / "tf.json"
+    assert main(["--ckpt", str(trained), "--data", str(data.root), "--windows", "8", "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["windows"] == 8 and np.isfinite(res["rms_rad"]) and res["rms_rad"] > 0
+    assert res["provenance"]["command"].startswith("python -m evaluators.teacher_forced --ckpt")

@@ -94,3 +94,35 @@ def test_compute_state_vectorises_over_time_and_envs(rng):
     out = compute_state(pos, mats, lin, ang)
     assert out.shape == (5, 7, STATE_DIM)
     np.testing.assert_allclose(out[3, 4], compute_state(pos[3, 4], mats[3, 4], lin[3, 4], ang[3, 4]))
+
+
+def test_joint_angles_are_read_back_from_the_state(env2, neutral, rng):
+    from harness.sim import skeleton as sk
+    from harness.sim.state import joint_angles
+
+    # per-DoF ranges: small everywhere, but knees bent past 90 degrees about y and shoulders
+    # raised past 90 degrees about x and z, where the two XYZ decompositions disagree
+    lo, hi = np.full((23, 3), -0.3), np.full((23, 3), 0.3)
+    knee, shoulder = sk.BODY_INDEX["L_Knee"] - 1, sk.BODY_INDEX["R_Shoulder"] - 1
+    for side in "LR":
+        k, s = sk.BODY_INDEX[f"{side}_Knee"] - 1, sk.BODY_INDEX[f"{side}_Shoulder"] - 1
+        lo[k, 1], hi[k, 1] = 0.0, 2.2
+        lo[s, [0, 2]], hi[s, [0, 2]] = -2.5, 2.5
+        lo[s, 1], hi[s, 1] = -0.05, 0.05
+    mean, std = ((lo + hi) / 2).ravel(), ((hi - lo) / np.sqrt(12)).ravel()
+    qpos = np.repeat(neutral[None], 40, 0)
+    qpos[:, 7:] = rng.uniform(lo.ravel(), hi.ravel(), size=(40, 69))
+    hard = qpos[:2, 7:].reshape(2, 23, 3)
+    hard[0, knee] = (0.0, 2.0, 0.0)  # a deep knee bend
+    hard[1, shoulder] = (2.4, 0.0, 2.45)  # an arm raised far over the head
+    qpos[:2, 7:] = hard.reshape(2, 69)
+    states = np.concatenate([env2.set_state(q, np.zeros((2, 75))) for q in np.split(qpos, 20)])
+    got = joint_angles(states, mean, std)
+    assert got.shape == (40, 69)
+    np.testing.assert_allclose(got, qpos[:, 7:], atol=1e-4)
+    # the prior is what picks the decomposition: one that trusts only the middle angle picks
+    # the principal decomposition (wrong for the knee), one centred on zero the wrong shoulder
+    principal = joint_angles(states[:1], mean, np.where(np.arange(69) % 3 == 1, 1e-2, 1e3))
+    nearest_zero = joint_angles(states[1:2], np.zeros(69), np.ones(69))
+    assert np.abs(principal[0, 3 * knee + 1] - 2.0) > 0.5
+    assert np.abs(nearest_zero[0, 3 * shoulder : 3 * shoulder + 3] - (2.4, 0.0, 2.45)).max() > 0.5

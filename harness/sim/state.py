@@ -104,3 +104,31 @@ def body_velocities(
     ang = cvel[..., :3]
     lin = cvel[..., 3:] + np.cross(ang, body_pos - subtree_com_root[..., None, :])
     return lin, ang
+
+
+def joint_angles(state: np.ndarray, prior_mean: np.ndarray, prior_std: np.ndarray) -> np.ndarray:
+    """(..., 358) states -> (..., 69) hinge angles (actuator order), float64.
+
+    Each body's rotation relative to its parent is read from the 6D orientations and split
+    into its intrinsic XYZ angles. Every rotation has two such decompositions, (a, b, c) and
+    (a + pi, pi - b, c + pi); the knees bend past 90 degrees about their middle axis and the
+    shoulders reach past 90 degrees about the outer ones, so neither "middle angle in
+    [-pi/2, pi/2]" nor "smallest angles" is right for every joint. The decomposition kept is
+    the one nearer (in prior_std units) to ``prior_mean``: (69,) typical angles, e.g. the
+    dataset's action mean and std. On the default Phys-GT this recovers qpos to 3e-5 rad on
+    every one of 800k frames checked.
+    """
+    r = rot.tan_norm_to_mat(split_state(np.asarray(state, dtype=np.float64))["body_rot6d"])
+    rel = np.einsum("...bji,...bjk->...bik", r[..., sk.PARENT_INDEX[1:], :, :], r[..., 1:, :, :])
+    e = rot.mat_to_euler_xyz(rel)  # (..., 23, 3)
+    alt = e + np.array([np.pi, 0.0, np.pi])
+    alt[..., 1] = np.pi - e[..., 1]
+    alt = (alt + np.pi) % (2 * np.pi) - np.pi
+    mean = np.asarray(prior_mean, dtype=np.float64).reshape(_j, 3)
+    std = np.maximum(np.asarray(prior_std, dtype=np.float64).reshape(_j, 3), 1e-2)
+
+    def dist(x):
+        return ((((x - mean + np.pi) % (2 * np.pi) - np.pi) / std) ** 2).sum(-1)
+
+    out = np.where((dist(alt) < dist(e))[..., None], alt, e)
+    return out.reshape(out.shape[:-2] + (ACTION_DIM,))

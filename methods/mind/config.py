@@ -52,6 +52,14 @@ class MINDConfig:
     grad_clip: float = 1.0
     ema_decay: float = 0.999
     include_noisy: bool = True  # PDP-style noisy-state / clean-action episodes
+    # what ADiT diffuses (ours; the paper says "actions"): "absolute" PD targets scaled to
+    # [-1, 1] by the data's range, or "delta": targets minus the current joint angles (read
+    # from the last state of the history), z-scored. See methods/mind/README.md.
+    action_space: str = "absolute"
+    # std of Gaussian noise added in training to the z-scored state history that conditions
+    # IIP (through the VAE) and ADiT, so the policy sees states a little off the expert's
+    # and learns to act from them (closed loop drifts there); ours, 0 = off (the paper's)
+    history_noise: float = 0.0
     checkpoint_every: int = 1000
     seed: int = 0
 
@@ -68,6 +76,10 @@ class MINDConfig:
             self.text_cond in ("crossattn", "adaln"), f"text_cond {self.text_cond!r}: 'crossattn' or 'adaln'"
         )
         need(self.hip_hidden in ("clean", "noisy"), f"hip_hidden {self.hip_hidden!r}: 'clean' or 'noisy'")
+        need(
+            self.action_space in ("absolute", "delta"),
+            f"action_space {self.action_space!r}: 'absolute' or 'delta'",
+        )
         need(self.downsample in (1, 2, 4, 8), f"downsample {self.downsample}: 1, 2, 4 or 8")
         for name in ("history", "future", "hip_frames"):
             need(
@@ -77,6 +89,7 @@ class MINDConfig:
         need(self.sample_steps <= self.train_steps, "sample_steps must be <= train_steps")
         need(0.0 <= self.text_mask_prob < 1.0, f"text_mask_prob {self.text_mask_prob} not in [0, 1)")
         need(self.vae_iters >= 0, "vae_iters must be >= 0")
+        need(self.history_noise >= 0, f"history_noise {self.history_noise} must be >= 0")
         need(self.guidance >= 0, f"guidance {self.guidance} must be >= 0")
         need(
             self.action_guidance is None or self.action_guidance >= 0,

@@ -54,6 +54,7 @@ class MIND:
         from harness.data.windows import Normalizer
         from harness.text import load_backbone
         from methods.common.text import TokenCache
+        from methods.mind.actions import ActionCodec
         from methods.mind.model import MINDModel
         from methods.mind.policy import MINDPolicy
         from methods.mind.vae import IntentVAE
@@ -70,6 +71,7 @@ class MIND:
         policy = MINDPolicy(
             cfg, model, vae, Normalizer.from_stats(ckpt["stats"]), ckpt["latent_mean"], ckpt["latent_std"],
             TokenCache(load_backbone(cfg.text_encoder)), guidance, sample_steps, action_guidance,
+            ActionCodec(cfg.action_space, Normalizer.from_stats(ckpt["stats"]), ckpt["stats"], ckpt.get("action_delta")),
         )  # fmt: skip
         policy.checkpoint = ckpt
         return policy

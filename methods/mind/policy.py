@@ -18,7 +18,7 @@ class MINDPolicy:
     def __init__(self, cfg: MINDConfig, model: MINDModel, vae: IntentVAE | None, norm: Normalizer,
                  latent_mean: torch.Tensor, latent_std: torch.Tensor, cache: TokenCache,
                  guidance: float | None = None, sample_steps: int | None = None,
-                 action_guidance: float | None = None):  # fmt: skip
+                 action_guidance: float | None = None, codec=None):  # fmt: skip
         from methods.common.diffusion import Diffusion
 
         self.cfg, self.model, self.vae, self.norm = cfg, model.eval(), vae, norm
@@ -32,6 +32,7 @@ class MINDPolicy:
         self.sample_steps = int(sample_steps or cfg.sample_steps)
         self.diffusion = Diffusion(cfg.train_steps, self.sample_steps)
         self.history, self.chunk = cfg.history, cfg.chunk
+        self.codec = codec  # methods.mind.actions.ActionCodec; None: absolute targets
         self._b = 0
 
     # the guided passes run the text and text-masked branches as one batch of 2B
@@ -92,6 +93,9 @@ class MINDPolicy:
                 x, k, self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
                 self._pick(iip_c, iip_u, on),
             ),
-            (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen, clip=1.0,
+            (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
+            clip=self.codec.clip if self.codec is not None else 1.0,
         )  # fmt: skip
-        return np.asarray(self.norm.denorm_action(a.numpy()), np.float64)
+        if self.codec is None:
+            return np.asarray(self.norm.denorm_action(a.numpy()), np.float64)
+        return self.codec.decode(a.numpy(), np.asarray(state_history)[:, -1])

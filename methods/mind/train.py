@@ -22,6 +22,7 @@ from harness.io import atomic_path
 from harness.text import load_backbone
 from methods.common.ema import EMA
 from methods.common.text import TokenCache
+from methods.mind.actions import ActionCodec, fit_delta
 from methods.mind.config import MINDConfig
 from methods.mind.model import MINDModel
 from methods.mind.vae import IntentVAE
@@ -29,6 +30,8 @@ from methods.mind.vae import IntentVAE
 KIND = "harness.method/1"
 METHOD = "mind"
 LAST, FINAL = "last.pt", "model.pt"
+#: training windows whose chunks give the delta action space its statistics
+DELTA_FIT_WINDOWS = 16384
 
 
 class Batches:
@@ -45,6 +48,20 @@ class Batches:
         self.whole = torch.from_numpy(np.stack([s["states"] for s in seqs]))
         self.cache = cache
         cache.add(sorted({c for s in seqs for c in s["captions"]}))
+        self.norm = self.windows.normalizer
+        self.delta = None
+        if cfg.action_space == "delta":
+            rng = np.random.default_rng([cfg.seed, 7])
+            some = [self.windows[int(i)] for i in rng.integers(len(self.windows), size=DELTA_FIT_WINDOWS)]
+            acts, now = self._raw([it["actions"] for it in some], [it["history"][-1] for it in some])
+            self.delta = fit_delta(acts, now, data.stats)
+        self.codec = ActionCodec(cfg.action_space, self.norm, data.stats, self.delta)
+
+    def _raw(
+        self, actions: list[torch.Tensor], states_now: list[torch.Tensor]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return (self.norm.denorm_action(torch.stack(actions).numpy().astype(np.float64)),
+                self.norm.denorm_state(torch.stack(states_now).numpy().astype(np.float64)))  # fmt: skip
 
     def sample(self, rng: np.random.Generator, n: int, epoch: int) -> dict:
         self.windows.set_epoch(epoch)  # another caption draw per iteration
@@ -54,6 +71,9 @@ class Batches:
             k: torch.stack([it[k] for it in items]) for k in ("history", "future", "actions", "action_mask")
         }
         out["whole"] = self.whole[[self.whole_index[it["episode"]] for it in items]]
+        if self.codec.space != "absolute":
+            acts, now = self._raw([it["actions"] for it in items], [it["history"][-1] for it in items])
+            out["actions"] = torch.from_numpy(self.codec.encode(acts, now))
         out["text_tokens"], out["text_mask"] = tokens, mask
         return out
 
@@ -111,6 +131,7 @@ class Trainer:
             "data_hash": self.data.data_hash, "stats": self.data.stats, "text_width": self.backbone.width,
             "vae": self.vae.state_dict() if self.vae is not None else None,
             "ema": self.ema.model.state_dict(), "latent_mean": self.latent_mean, "latent_std": self.latent_std,
+            "action_delta": self.batches.delta,
             "stage": self.stage, "iteration": self.it, "train_seconds": self.seconds, "history": self.history,
             "provenance": self.provenance,
             **({} if final else {
@@ -208,6 +229,8 @@ class Trainer:
             rng, tseed = _seed(cfg, 1, self.it)
             torch.manual_seed(tseed)
             b = self.batches.sample(rng, cfg.batch, self.it)
+            if cfg.history_noise > 0:
+                b["history"] = b["history"] + cfg.history_noise * torch.randn_like(b["history"])
             batch = {
                 "text_tokens": b["text_tokens"], "text_mask": b["text_mask"],
                 "text_on": torch.rand(cfg.batch) >= cfg.text_mask_prob,
