@@ -90,12 +90,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.windows < 1 or args.samples < 1:
         p.error("--windows and --samples must be >= 1")
 
+    try:
+        _run(args, list(sys.argv[1:] if argv is None else argv))
+    except ValueError as err:  # bad input (checkpoint, dataset, method): a message, not a traceback
+        p.exit(2, f"{p.prog}: error: {err}\n")
+    return 0
+
+
+def _run(args: argparse.Namespace, argv: list[str]) -> None:
     from harness.data.episodes import load_dataset
     from harness.io import write_json_atomic
     from harness.methods import load_method
     from harness.provenance import provenance
 
-    argv = list(sys.argv[1:] if argv is None else argv)
     data = load_dataset(args.data, verify=False)
     policy = load_method(args.method).load(args.ckpt)
     win = windows(data, args.split, args.windows, int(policy.history), int(policy.chunk), args.seed)
@@ -107,7 +114,6 @@ def main(argv: list[str] | None = None) -> int:
         prov["command"] = " ".join(["python -m evaluators.teacher_forced", *argv])
         prov["argv"] = ["python", "-m", "evaluators.teacher_forced", *argv]
         write_json_atomic(args.out, {**out, "provenance": prov})
-    return 0
 
 
 if __name__ == "__main__":

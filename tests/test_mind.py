@@ -386,7 +386,7 @@ def _acting_dataset(root):
     return load_dataset(root)
 
 
-def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained, tmp_path):
+def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained, tmp_path, capsys):
     from evaluators.teacher_forced import action_error, main, windows
 
     data = _acting_dataset(tmp_path / "physgt")
@@ -403,3 +403,6 @@ def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained
     res = json.loads(out.read_text())
     assert res["windows"] == 8 and np.isfinite(res["rms_rad"]) and res["rms_rad"] > 0
     assert res["provenance"]["command"].startswith("python -m evaluators.teacher_forced --ckpt")
+    with pytest.raises(SystemExit) as exc:  # bad input: a message naming it, exit 2
+        main(["--ckpt", str(tmp_path / "none.pt"), "--data", str(data.root)])
+    assert exc.value.code == 2 and "none.pt: no checkpoint here" in capsys.readouterr().err
