@@ -25,17 +25,17 @@ DELTA_STD_FLOOR = 1e-2
 
 class ActionCodec:
     """Maps raw actions (B, c, 69) to the model's space and back, given the raw current
-    states (B, 358) the chunks were chosen in."""
+    states (B, 358) the chunks were chosen in (read only by "delta")."""
 
-    def __init__(self, space: str, norm: Normalizer, stats: dict, delta: dict | None = None):
-        self.space, self.norm = space, norm
-        self.prior = (np.asarray(stats["action_mean"]), np.asarray(stats["action_std"]))
+    def __init__(self, space: str, norm: Normalizer, stats: dict | None = None, delta: dict | None = None):
+        self.space, self.norm, self.clip = space, norm, 1.0
         if space == "delta":
-            if delta is None:
-                raise ValueError("a delta action space needs its statistics (fit_delta)")
+            if stats is None or delta is None:
+                raise ValueError("a delta action space needs the data's statistics and its own (fit_delta)")
+            self.prior = (np.asarray(stats["action_mean"]), np.asarray(stats["action_std"]))
             self.mean = np.asarray(delta["mean"], np.float64)
             self.std = np.asarray(delta["std"], np.float64)
-        self.clip = DELTA_CLIP if space == "delta" else 1.0
+            self.clip = DELTA_CLIP
 
     def joints(self, states_now: np.ndarray) -> np.ndarray:
         return joint_angles(states_now, *self.prior)

@@ -68,10 +68,11 @@ class MIND:
             vae = IntentVAE(cfg.latent_dim, cfg.downsample, cfg.vae_width, cfg.vae_blocks)
             vae.load_state_dict(ckpt["vae"])
             vae.eval()
+        norm = Normalizer.from_stats(ckpt["stats"])
         policy = MINDPolicy(
-            cfg, model, vae, Normalizer.from_stats(ckpt["stats"]), ckpt["latent_mean"], ckpt["latent_std"],
+            cfg, model, vae, norm, ckpt["latent_mean"], ckpt["latent_std"],
             TokenCache(load_backbone(cfg.text_encoder)), guidance, sample_steps, action_guidance,
-            ActionCodec(cfg.action_space, Normalizer.from_stats(ckpt["stats"]), ckpt["stats"], ckpt.get("action_delta")),
+            ActionCodec(cfg.action_space, norm, ckpt["stats"], ckpt.get("action_delta")),
         )  # fmt: skip
         policy.checkpoint = ckpt
         return policy

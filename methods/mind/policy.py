@@ -9,6 +9,7 @@ import torch
 
 from harness.data.windows import Normalizer
 from methods.common.text import TokenCache
+from methods.mind.actions import ActionCodec
 from methods.mind.config import MINDConfig
 from methods.mind.model import MINDModel
 from methods.mind.vae import IntentVAE
@@ -18,7 +19,7 @@ class MINDPolicy:
     def __init__(self, cfg: MINDConfig, model: MINDModel, vae: IntentVAE | None, norm: Normalizer,
                  latent_mean: torch.Tensor, latent_std: torch.Tensor, cache: TokenCache,
                  guidance: float | None = None, sample_steps: int | None = None,
-                 action_guidance: float | None = None, codec=None):  # fmt: skip
+                 action_guidance: float | None = None, codec: ActionCodec | None = None):  # fmt: skip
         from methods.common.diffusion import Diffusion
 
         self.cfg, self.model, self.vae, self.norm = cfg, model.eval(), vae, norm
@@ -32,7 +33,7 @@ class MINDPolicy:
         self.sample_steps = int(sample_steps or cfg.sample_steps)
         self.diffusion = Diffusion(cfg.train_steps, self.sample_steps)
         self.history, self.chunk = cfg.history, cfg.chunk
-        self.codec = codec  # methods.mind.actions.ActionCodec; None: absolute targets
+        self.codec = codec if codec is not None else ActionCodec("absolute", norm)
         self._b = 0
 
     # the guided passes run the text and text-masked branches as one batch of 2B
@@ -94,8 +95,6 @@ class MINDPolicy:
                 self._pick(iip_c, iip_u, on),
             ),
             (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
-            clip=self.codec.clip if self.codec is not None else 1.0,
+            clip=self.codec.clip,
         )  # fmt: skip
-        if self.codec is None:
-            return np.asarray(self.norm.denorm_action(a.numpy()), np.float64)
         return self.codec.decode(a.numpy(), np.asarray(state_history)[:, -1])
