@@ -171,6 +171,7 @@ def _run(args: argparse.Namespace) -> int:
         args.method, args.ckpt, args.out or f"runs/run/{args.method}", args.reps, args.evaluator, args.guidance,
         args.batch, args.seed, args.max_items, args.mm_texts, args.mm_gens, progress=not args.quiet,
         action_guidance=args.action_guidance, split=args.split, data=args.data, sample_steps=args.sample_steps,
+        execute=args.execute,
     )  # fmt: skip
     view = {
         k: summary[k]
@@ -390,6 +391,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--sample-steps", type=_positive_int, metavar="N",
         help="diffusion sampling (DDIM) steps, where a method has them (default: the config's)",
+    )  # fmt: skip
+    run.add_argument(
+        "--execute", type=_positive_int, metavar="N",
+        help="actions of each predicted chunk executed before the policy is asked again, where a "
+        "method predicts chunks (MIND; default: the config's, else the whole chunk)",
     )  # fmt: skip
     run.add_argument(
         "--split", choices=("test", "val"), default="test",

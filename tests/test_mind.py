@@ -351,6 +351,22 @@ def test_action_guidance_follows_guidance_unless_set(trained):
     assert (p.guidance, p.action_guidance) == (3.5, 1.0)
 
 
+def test_execute_runs_the_head_of_the_same_chunk_and_replans_sooner(trained):
+    full, head = MIND.load(trained), MIND.load(trained, execute=2)
+    assert (full.chunk, head.chunk) == (4, 2)
+    hist = np.repeat(np.random.default_rng(0).normal(size=(2, 1, 358)), 16, axis=1)
+    for p in (full, head):
+        p.begin(["a person waves", "a person jumps"], hist[:, 0], seed=5)
+    np.testing.assert_array_equal(head.act(hist), full.act(hist)[:, :2])  # same draw, its first 2
+    items = [Item("a person waves", 9, "c0", "f0")]
+    (r,) = rollout(head, [items], batch=1, seed=3, progress=False)
+    assert r.states.shape == (9, 358)  # 9 frames from 2-action chunks: the loop cuts the last one
+    with pytest.raises(ValueError, match="execute 5"):
+        MIND.load(trained, execute=5)
+    with pytest.raises(ValueError, match="execute 0"):
+        MINDConfig(**{**TINY, "execute": 0})
+
+
 class _ExpertLookup:
     """A Policy that answers with the expert's recorded actions for the state it is in."""
 

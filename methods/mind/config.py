@@ -33,6 +33,10 @@ class MINDConfig:
     history: int = 16
     future: int = 16
     chunk: int = 4
+    # actions of each chunk executed before the policy is asked again (receding horizon);
+    # None: all of them. The paper gives the prediction horizon (4), not how many of the
+    # predicted actions run; ours, see methods/mind/README.md
+    execute: int | None = None
     hip_frames: int = 16
     # --- diffusion (paper silent on steps: ours)
     train_steps: int = 100
@@ -86,6 +90,10 @@ class MINDConfig:
                 getattr(self, name) % self.downsample == 0,
                 f"{name} {getattr(self, name)} is not a multiple of downsample {self.downsample}",
             )
+        need(
+            self.execute is None or 1 <= self.execute <= self.chunk,
+            f"execute {self.execute}: between 1 and chunk ({self.chunk}), or unset (all of the chunk)",
+        )
         need(self.sample_steps <= self.train_steps, "sample_steps must be <= train_steps")
         need(0.0 <= self.text_mask_prob < 1.0, f"text_mask_prob {self.text_mask_prob} not in [0, 1)")
         need(self.vae_iters >= 0, "vae_iters must be >= 0")

@@ -19,7 +19,8 @@ class MINDPolicy:
     def __init__(self, cfg: MINDConfig, model: MINDModel, vae: IntentVAE | None, norm: Normalizer,
                  latent_mean: torch.Tensor, latent_std: torch.Tensor, cache: TokenCache,
                  guidance: float | None = None, sample_steps: int | None = None,
-                 action_guidance: float | None = None, codec: ActionCodec | None = None):  # fmt: skip
+                 action_guidance: float | None = None, codec: ActionCodec | None = None,
+                 execute: int | None = None):  # fmt: skip
         from methods.common.diffusion import Diffusion
 
         self.cfg, self.model, self.vae, self.norm = cfg, model.eval(), vae, norm
@@ -32,7 +33,11 @@ class MINDPolicy:
         self.action_guidance = float(action_guidance)
         self.sample_steps = int(sample_steps or cfg.sample_steps)
         self.diffusion = Diffusion(cfg.train_steps, self.sample_steps)
-        self.history, self.chunk = cfg.history, cfg.chunk
+        self.history = cfg.history
+        # the harness runs ``chunk`` actions per call: the first ``execute`` of ADiT's chunk
+        self.chunk = int(execute or cfg.execute or cfg.chunk)
+        if not 1 <= self.chunk <= cfg.chunk:
+            raise ValueError(f"execute {self.chunk}: between 1 and the model's chunk ({cfg.chunk})")
         self.codec = codec if codec is not None else ActionCodec("absolute", norm)
         self._b = 0
 
@@ -97,4 +102,4 @@ class MINDPolicy:
             (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
             clip=self.codec.clip,
         )  # fmt: skip
-        return self.codec.decode(a.numpy(), np.asarray(state_history)[:, -1])
+        return self.codec.decode(a[:, : self.chunk].numpy(), np.asarray(state_history)[:, -1])
