@@ -137,7 +137,11 @@ def run_method(
     # method-specific inference settings are passed only when given, so a method without them still loads
     extra = {
         k: v
-        for k, v in (("action_guidance", action_guidance), ("sample_steps", sample_steps), ("execute", execute))
+        for k, v in (
+            ("action_guidance", action_guidance),
+            ("sample_steps", sample_steps),
+            ("execute", execute),
+        )
         if v is not None
     }
     unsupported = sorted(set(extra) - set(inspect.signature(cls.load).parameters))
