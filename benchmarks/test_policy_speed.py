@@ -54,6 +54,8 @@ def test_policy_latency(benchmark, config, batch):
     with torch.inference_mode():
         policy.begin(["a person walks forward and waves"] * batch, hist[:, -1], 0)
         benchmark.pedantic(lambda: policy.act(hist), rounds=5 if config == "paper" else 20, warmup_rounds=1)
+    if benchmark.stats is None:  # --benchmark-disable: the call ran once as a smoke test, unmeasured
+        return
     per_step = benchmark.stats["mean"] / policy.chunk
     benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
     benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
@@ -69,5 +71,7 @@ def test_closed_loop_real_time_factor(benchmark, batch):
     benchmark.pedantic(
         lambda: rollout(policy, [items], batch=batch, progress=False, nthread=1), rounds=2, warmup_rounds=0
     )
+    if benchmark.stats is None:
+        return
     benchmark.extra_info["real_time_factor"] = 2.0 / benchmark.stats["mean"]
     benchmark.extra_info["sim_seconds_per_wall_second_all_envs"] = 2.0 * batch / benchmark.stats["mean"]

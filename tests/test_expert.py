@@ -186,3 +186,25 @@ def test_collect_refuses_a_foreign_dataset_dir(tiny_library, tmp_path, capsys):
             ]
         )
     assert "another motion library or collect config" in capsys.readouterr().err
+
+
+def test_an_interrupted_collection_refuses_a_resume_with_another_config(tiny_library, tmp_path, capsys):
+    """Before the manifest exists (interrupted before the final consolidation), the job file
+    written at the start still ties the episodes to their collect config."""
+    from harness.data.episodes import EPISODES_DIR
+
+    out = tmp_path / "d"
+    argv = ["collect", "--motions", str(tiny_library), "--out", str(out), "--clips", "1", "--quiet", "--workers", "1"]
+    assert main([*argv, "--noisy", "1"]) == 0
+    capsys.readouterr()
+    kept = {p.name for p in (out / EPISODES_DIR).glob("*.npz")}
+    for p in out.iterdir():  # back to the state of a run killed after its episodes
+        if p.is_file() and p.name != "collect_job.json":
+            p.unlink()
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--noisy", "1", "--noise-std", "0.02"])
+    assert exc.value.code == 2
+    assert "collect_job.json" in capsys.readouterr().err
+    assert {p.name for p in (out / EPISODES_DIR).glob("*.npz")} == kept  # nothing touched
+    assert main([*argv, "--noisy", "1"]) == 0  # the same job resumes
+    assert (out / "manifest.json").exists()

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
 from harness.io import write_json_atomic
+
+#: the job an interrupted collection belongs to (motion library hash and collect config)
+JOB_FILE = "collect_job.json"
 
 
 def run_collect(
@@ -32,7 +36,6 @@ def run_collect(
         noisy=noisy, noise_std=noise_std, seed=seed, expert=expert, expert_config=expert_config or {}
     )
     out = Path(out)
-    manifest_path = out / "manifest.json"
     extra = {
         "motion_library": str(Path(motions).resolve()),
         "motion_data_hash": lib_manifest["data_hash"],
@@ -40,17 +43,19 @@ def run_collect(
         "sim": SimConfig().to_dict(),
         "packages": package_versions(),
     }
-    if manifest_path.exists():  # resuming into an old dataset: it must be the same job
-        import json
-
-        old = json.loads(manifest_path.read_text())
-        if (
-            old.get("motion_data_hash") != extra["motion_data_hash"]
-            or old.get("collect_config") != cfg.to_dict()
-        ):
-            raise ValueError(
-                f"{out}: holds a dataset of another motion library or collect config; use a new --out directory"
-            )
+    # Resuming must be the same job. A finished dataset says so in its manifest; an
+    # interrupted one, which has no manifest yet, in JOB_FILE, written before the first episode.
+    job = {"motion_data_hash": extra["motion_data_hash"], "collect_config": cfg.to_dict()}
+    for path in (out / "manifest.json", out / JOB_FILE):
+        if path.exists():
+            old = json.loads(path.read_text())
+            if {k: old.get(k) for k in job} != job:
+                raise ValueError(
+                    f"{out}: holds a dataset of another motion library or collect config ({path.name}); "
+                    "use a new --out directory"
+                )
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / JOB_FILE, job)
     # provenance is taken before the run: the code that ran, not the code at the end
     prov = provenance(
         {"collect": cfg.to_dict(), "motions": str(motions), "limit": limit},
