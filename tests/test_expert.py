@@ -194,7 +194,18 @@ def test_an_interrupted_collection_refuses_a_resume_with_another_config(tiny_lib
     from harness.data.episodes import EPISODES_DIR
 
     out = tmp_path / "d"
-    argv = ["collect", "--motions", str(tiny_library), "--out", str(out), "--clips", "1", "--quiet", "--workers", "1"]
+    argv = [
+        "collect",
+        "--motions",
+        str(tiny_library),
+        "--out",
+        str(out),
+        "--clips",
+        "1",
+        "--quiet",
+        "--workers",
+        "1",
+    ]
     assert main([*argv, "--noisy", "1"]) == 0
     capsys.readouterr()
     kept = {p.name for p in (out / EPISODES_DIR).glob("*.npz")}
