@@ -361,8 +361,9 @@ def test_execute_runs_the_head_of_the_same_chunk_and_replans_sooner(trained):
     items = [Item("a person waves", 9, "c0", "f0")]
     (r,) = rollout(head, [items], batch=1, seed=3, progress=False)
     assert r.states.shape == (9, 358)  # 9 frames from 2-action chunks: the loop cuts the last one
-    with pytest.raises(ValueError, match="execute 5"):
-        MIND.load(trained, execute=5)
+    for bad in (5, 0):
+        with pytest.raises(ValueError, match=f"execute {bad}"):
+            MIND.load(trained, execute=bad)
     with pytest.raises(ValueError, match="execute 0"):
         MINDConfig(**{**TINY, "execute": 0})
 

@@ -35,7 +35,7 @@ class MINDPolicy:
         self.diffusion = Diffusion(cfg.train_steps, self.sample_steps)
         self.history = cfg.history
         # the harness runs ``chunk`` actions per call: the first ``execute`` of ADiT's chunk
-        self.chunk = int(execute or cfg.execute or cfg.chunk)
+        self.chunk = int(execute if execute is not None else (cfg.execute or cfg.chunk))
         if not 1 <= self.chunk <= cfg.chunk:
             raise ValueError(f"execute {self.chunk}: between 1 and the model's chunk ({cfg.chunk})")
         self.codec = codec if codec is not None else ActionCodec("absolute", norm)
