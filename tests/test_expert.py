@@ -165,26 +165,16 @@ def test_collect_bad_input(tiny_library, tmp_path, capsys, extra, message):
     assert message in capsys.readouterr().err
 
 
+def _collect_argv(library, out, *extra) -> list[str]:
+    return ["collect", "--motions", str(library), "--out", str(out), "--clips", "1", "--quiet", *extra]
+
+
 def test_collect_refuses_a_foreign_dataset_dir(tiny_library, tmp_path, capsys):
     out = tmp_path / "d"
-    assert main(["collect", "--motions", str(tiny_library), "--out", str(out), "--clips", "1", "--noisy", "0",
-                 "--quiet", "--workers", "1"]) == 0  # fmt: skip
+    assert main(_collect_argv(tiny_library, out, "--noisy", "0", "--workers", "1")) == 0
     capsys.readouterr()
     with pytest.raises(SystemExit):
-        main(
-            [
-                "collect",
-                "--motions",
-                str(tiny_library),
-                "--out",
-                str(out),
-                "--clips",
-                "1",
-                "--noisy",
-                "1",
-                "--quiet",
-            ]
-        )
+        main(_collect_argv(tiny_library, out, "--noisy", "1"))
     assert "another motion library or collect config" in capsys.readouterr().err
 
 
@@ -194,18 +184,7 @@ def test_an_interrupted_collection_refuses_a_resume_with_another_config(tiny_lib
     from harness.data.episodes import EPISODES_DIR
 
     out = tmp_path / "d"
-    argv = [
-        "collect",
-        "--motions",
-        str(tiny_library),
-        "--out",
-        str(out),
-        "--clips",
-        "1",
-        "--quiet",
-        "--workers",
-        "1",
-    ]
+    argv = _collect_argv(tiny_library, out, "--workers", "1")
     assert main([*argv, "--noisy", "1"]) == 0
     capsys.readouterr()
     kept = {p.name for p in (out / EPISODES_DIR).glob("*.npz")}

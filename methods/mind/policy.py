@@ -4,6 +4,8 @@ each with classifier-free guidance."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 
@@ -33,11 +35,11 @@ class MINDPolicy:
         self.action_guidance = float(action_guidance)
         self.sample_steps = int(sample_steps or cfg.sample_steps)
         self.diffusion = Diffusion(cfg.train_steps, self.sample_steps)
+        if execute is not None:  # an override is checked by the config, as the config's own value
+            cfg = self.cfg = replace(cfg, execute=int(execute))
         self.history = cfg.history
         # the harness runs ``chunk`` actions per call: the first ``execute`` of ADiT's chunk
-        self.chunk = int(execute if execute is not None else (cfg.execute or cfg.chunk))
-        if not 1 <= self.chunk <= cfg.chunk:
-            raise ValueError(f"execute {self.chunk}: between 1 and the model's chunk ({cfg.chunk})")
+        self.chunk = cfg.execute or cfg.chunk
         self.codec = codec if codec is not None else ActionCodec("absolute", norm)
         self._b = 0
 
