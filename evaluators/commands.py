@@ -82,3 +82,27 @@ def run_eval(rollouts, evaluator=None, out=None, seed: int = 0, progress: bool =
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "metrics.md", markdown(summary["method"], summary))
     return summary
+
+
+def run_physgt_eval(data_dir, split: str = "test", out=None, progress: bool = True) -> dict:
+    """Physics metrics of Phys-GT itself (the successful clean episodes of ``split``), the
+    Phys-GT row of the physics table; writes OUT/summary.json and OUT/metrics.md."""
+    from evaluators.report import markdown, physgt_physics_table
+    from harness.data.episodes import load_dataset
+    from harness.motion.kinematics import Kinematics
+    from harness.provenance import provenance
+    from harness.sim.model import build_model
+
+    t0 = time.perf_counter()
+    data = load_dataset(data_dir)
+    prov = provenance({"physgt": str(data_dir), "split": split}, data.data_hash, 0)
+    summary: dict = {"method": "phys-gt", "data": str(data_dir), "split": split, "data_hash": data.data_hash}
+    if data.split_episodes(split, clean_only=True).empty:
+        raise ValueError(f"{data_dir}: no successful clean episodes in the {split} split")
+    summary.update(physgt_physics_table(data, split, Kinematics(build_model()), progress=progress))
+    summary["seconds"] = time.perf_counter() - t0
+    summary["provenance"] = prov
+    out = Path(out or Path(data_dir) / f"physics_{split}")
+    write_json_atomic(out / "summary.json", summary)
+    write_text_atomic(out / "metrics.md", markdown(f"Phys-GT ({split})", summary))
+    return summary

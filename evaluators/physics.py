@@ -3,6 +3,9 @@
 Inputs are per-frame arrays in metres from the humanoid model: the lowest point of the
 geometry (``lowest``, (T,)), per-body lowest points (``lowest_per_body``, (T, 24)) and
 global body origins (``body_pos``, (T, 24, 3)). Frames are 1/30 s apart.
+
+``root_speed`` and ``limb_speed`` measure how much a rollout moves, not how well: read a
+fall rate next to them, since a policy that stands still never falls.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ import numpy as np
 
 from harness.sim import skeleton as sk
 
+#: frames per second of every trajectory (the control rate)
+FPS = 30.0
 #: contact tolerance (m): CLoSD's 5 mm
 CONTACT_TOL = 0.005
 
@@ -61,3 +66,21 @@ def jerk(body_pos: np.ndarray) -> float:
     if d3.shape[0] == 0:
         return 0.0
     return float(np.linalg.norm(d3, axis=-1).mean() * 1000)
+
+
+def root_speed(body_pos: np.ndarray, fps: float = FPS) -> float:
+    """Mean horizontal speed of the pelvis (m/s): how far the body travels."""
+    root = np.asarray(body_pos)[:, 0, :2]
+    if len(root) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(root, axis=0), axis=-1).mean() * fps)
+
+
+def limb_speed(body_pos: np.ndarray, fps: float = FPS) -> float:
+    """Mean speed of the 23 non-pelvis body origins relative to the pelvis (m/s), over bodies
+    and frames: how much the pose changes, travel excluded."""
+    pos = np.asarray(body_pos)
+    if len(pos) < 2:
+        return 0.0
+    rel = pos[:, 1:] - pos[:, :1]
+    return float(np.linalg.norm(np.diff(rel, axis=0), axis=-1).mean() * fps)

@@ -7,17 +7,20 @@ No metric here knows which method produced the rollouts.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from evaluators import physics
 from evaluators.evaluator import Evaluator, EvaluatorError, check_sequences
 from evaluators.protocol import t2m_table
 from evaluators.t2m_metrics import BATCH, confidence_interval
+from harness.data.episodes import PhysDataset
 from harness.motion.kinematics import Kinematics
 from harness.rollout.store import RolloutSet
 from harness.sim.pose import qpos_to_local_rotations
 
 T2M_KEYS = ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality")
-PHYSICS_KEYS = ("floating_mm", "penetration_mm", "max_penetration_mm", "foot_skate_mm", "jerk_mm_per_frame3")
+PHYSICS_KEYS = ("floating_mm", "penetration_mm", "max_penetration_mm", "foot_skate_mm", "jerk_mm_per_frame3",
+                "root_speed_m_s", "limb_speed_m_s")  # fmt: skip
 
 
 def physics_of(kin: Kinematics, qpos: np.ndarray, body_pos: np.ndarray) -> dict[str, float]:
@@ -33,30 +36,66 @@ def physics_of(kin: Kinematics, qpos: np.ndarray, body_pos: np.ndarray) -> dict[
         "max_penetration_mm": physics.max_penetration(lowest),
         "foot_skate_mm": skate,
         "jerk_mm_per_frame3": physics.jerk(body_pos),
+        "root_speed_m_s": physics.root_speed(body_pos),
+        "limb_speed_m_s": physics.limb_speed(body_pos),
     }
 
 
-def physics_table(rs: RolloutSet, kin: Kinematics, group: str = "main", progress: bool = False) -> dict:
-    """Per-rollout physics metrics, then mean and 95% interval over rollouts; fall rate."""
+def _physics_summary(kin: Kinematics, trajectories, total: int, progress: bool) -> dict:
+    """Mean and 95% interval of every physics metric over (family, qpos, body_pos, fallen)
+    trajectories; the fall rate and, per family, the fall rate and the root speed of the
+    trajectories that did not fall."""
     from tqdm import tqdm
 
-    rows = rs.group(group)
     values = {k: [] for k in PHYSICS_KEYS}
-    for row in tqdm(rows.itertuples(), total=len(rows), desc="physics metrics", disable=not progress):
-        m = physics_of(kin, rs.frames_of("qpos", row), rs.frames_of("body_pos", row))
+    families, fallen = [], []
+    for family, qpos, body_pos, fell in tqdm(
+        trajectories, total=total, desc="physics metrics", disable=not progress
+    ):
+        m = physics_of(kin, qpos, body_pos)
         for k in PHYSICS_KEYS:
             values[k].append(m[k])
+        families.append(str(family))
+        fallen.append(bool(fell))
     out = {}
     for k, v in values.items():
         mean, ci = confidence_interval(v)
         out[k] = {"mean": mean, "ci": ci}
-    fallen = rows["fallen"].to_numpy(bool)
-    by_family = rows.assign(fallen=fallen).groupby("family", sort=True)["fallen"].mean()
+    per = pd.DataFrame({"family": families, "fallen": fallen, "speed": values["root_speed_m_s"]})
+    by_family = per.groupby("family", sort=True)
     return {
-        "physics": out, "fall_rate": float(fallen.mean()), "rollouts": int(len(rows)),
+        "physics": out, "fall_rate": float(np.mean(fallen)) if fallen else 0.0, "rollouts": len(fallen),
         # where falls concentrate; "" is the family of rollouts that answer no library clip
-        "fall_rate_by_family": {str(k): float(v) for k, v in by_family.items()},
+        "fall_rate_by_family": {k: float(v) for k, v in by_family["fallen"].mean().items()},
+        # next to the falls, how far each family travels (over the rollouts that stayed up, so
+        # that a fall's own motion is not travel): standing still does not fall
+        "root_speed_by_family": {
+            k: float(v) for k, v in per[~per["fallen"]].groupby("family", sort=True)["speed"].mean().items()
+        },
     }  # fmt: skip
+
+
+def physics_table(rs: RolloutSet, kin: Kinematics, group: str = "main", progress: bool = False) -> dict:
+    """Per-rollout physics metrics, then mean and 95% interval over rollouts; fall rate."""
+    rows = rs.group(group)
+    trajectories = (
+        (row.family, rs.frames_of("qpos", row), rs.frames_of("body_pos", row), row.fallen)
+        for row in rows.itertuples()
+    )
+    return _physics_summary(kin, trajectories, len(rows), progress)
+
+
+def physgt_physics_table(data: PhysDataset, split: str, kin: Kinematics, progress: bool = False) -> dict:
+    """The same physics metrics for the Phys-GT row: the successful clean episodes of ``split``
+    (none of them fell: the expert's failures are not Phys-GT)."""
+    rows = data.split_episodes(split, clean_only=True)
+
+    def trajectories():
+        for row in rows.itertuples():
+            lo, hi = int(row.row_offset), int(row.row_offset) + int(row.row_count)
+            yield row.family, np.asarray(data.qpos[lo:hi]), np.asarray(data.body_pos[lo:hi]), False
+
+    return _physics_summary(kin, trajectories(), len(rows), progress)
 
 
 def t2m_of(rs: RolloutSet, ev: Evaluator, seed: int) -> dict:

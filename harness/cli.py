@@ -141,9 +141,15 @@ def _train_evaluator(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     _torch_threads()
-    from evaluators.commands import run_eval
+    from evaluators.commands import run_eval, run_physgt_eval
 
-    summary = run_eval(args.rollouts, args.evaluator, args.out, args.seed, not args.quiet)
+    if args.physgt is not None:
+        if args.evaluator is not None:
+            raise ValueError("--physgt computes physics metrics only; drop --evaluator (its Phys-GT "
+                             "T2M row is in the evaluator's summary.json)")  # fmt: skip
+        summary = run_physgt_eval(args.physgt, args.split, args.out, not args.quiet)
+    else:
+        summary = run_eval(args.rollouts, args.evaluator, args.out, args.seed, not args.quiet)
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
 
@@ -331,14 +337,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="compute T2M and physics metrics of saved rollouts",
         description="Read a rollout directory (from `harness run`), compute R-Precision top-1/2/3, "
         "FID, MM Dist, Diversity (and MModality when the rollouts hold repeated generations) with "
-        "95% CIs over the replications, and Floating, penetration, foot skating, jerk and the fall "
-        "rate. Writes OUT/summary.json and OUT/metrics.md (OUT defaults to the rollout directory).",
+        "95% CIs over the replications, and Floating, penetration, foot skating, jerk, root and "
+        "limb speed and the fall rate. Writes OUT/summary.json and OUT/metrics.md (OUT defaults to "
+        "the rollout directory). With --physgt DATA instead: the physics metrics of Phys-GT itself "
+        "(the successful clean episodes of --split), the Phys-GT row of the physics table.",
     )
-    ev.add_argument("--rollouts", required=True, metavar="DIR", help="rollout directory")
+    what = ev.add_mutually_exclusive_group(required=True)
+    what.add_argument("--rollouts", metavar="DIR", help="rollout directory")
+    what.add_argument(
+        "--physgt", metavar="DATA", help="dataset directory (harness collect): Phys-GT's physics row"
+    )
+    ev.add_argument(
+        "--split", default="test", choices=("train", "val", "test"), help="--physgt split (default test)"
+    )
     ev.add_argument(
         "--evaluator", metavar="DIR3", help="trained evaluator (without it: physics metrics only)"
     )
-    ev.add_argument("--out", metavar="DIR", help="where to write summary.json and metrics.md")
+    ev.add_argument(
+        "--out",
+        metavar="DIR",
+        help="where to write summary.json and metrics.md (default the rollout directory, or DATA/physics_SPLIT)",
+    )
     ev.add_argument("--seed", type=int, default=0, help="seed of the metric shuffles (default 0)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=_eval)

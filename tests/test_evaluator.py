@@ -269,3 +269,48 @@ def test_train_evaluator_refuses_bad_config_and_small_splits(dataset, tmp_path, 
         ValueError, match="the val split has 20 Phys-GT episodes, fewer than one R-Precision batch"
     ):
         train_evaluator(load_dataset(small), tmp_path / "ev", EvaluatorConfig(**TINY), progress=False)
+
+
+def _standing_episode(episode_id: str, split: str, family: str, noisy: bool, drift: float) -> Episode:
+    """An episode of real standing physics, translated by ``drift`` m per frame along x."""
+    rollout = _physics_rollouts(1, 12)[0]
+    shift = drift * np.arange(12, dtype=np.float32)
+    body_pos, qpos = rollout.body_pos.copy(), rollout.qpos.copy()
+    body_pos[:, :, 0] += shift[:, None]
+    qpos[:, 0] += shift
+    env_lowest = np.zeros(12, np.float32)
+    return Episode(
+        episode_id=episode_id, clip_id=episode_id.rsplit("_", 1)[0], split=split, family=family,
+        captions=["a person stands"], noisy=noisy, noise_std=0.01 if noisy else 0.0, success=True,
+        gmpjpe_mm=1.0, max_error_mm=2.0, seconds=0.4, states=rollout.states,
+        actions=np.zeros((12, 69), np.float32), body_pos=body_pos, lowest=env_lowest, qpos=qpos,
+    )  # fmt: skip
+
+
+def test_eval_physgt_row_measures_clean_successful_episodes_of_the_split(tmp_path, capsys):
+    root = tmp_path / "physgt"
+    episodes = [
+        _standing_episode("A_0", "test", "stand", False, 0.0),
+        _standing_episode("B_0", "test", "walk", False, 0.01),  # 0.3 m/s
+        _standing_episode("B_1", "test", "walk", True, 0.1),  # noisy: not Phys-GT
+        _standing_episode("C_0", "train", "walk", False, 0.1),  # another split
+    ]
+    for ep in episodes:
+        write_episode(root, ep)
+    finalize(root, [ep.episode_id for ep in episodes], {"synthetic": True})
+    assert main(["eval", "--physgt", str(root), "--split", "test", "--quiet"]) == 0
+    summary = json.loads((root / "physics_test" / "summary.json").read_text())
+    assert summary["method"] == "phys-gt" and summary["rollouts"] == 2 and summary["fall_rate"] == 0.0
+    speeds = summary["root_speed_by_family"]
+    assert set(speeds) == {"stand", "walk"}
+    assert speeds["stand"] < 0.03  # the pelvis only settles after the reset
+    assert speeds["walk"] == pytest.approx(0.3, abs=0.03)
+    mean = summary["physics"]["root_speed_m_s"]["mean"]
+    assert mean == pytest.approx((speeds["stand"] + speeds["walk"]) / 2)
+    assert summary["physics"]["max_penetration_mm"]["mean"] < 5.0  # real contact with the floor
+    assert "| root_speed_m_s |" in (root / "physics_test" / "metrics.md").read_text()
+    # physics only: an evaluator has nothing to score here, and the val split has no episode
+    assert _exit_code(["eval", "--physgt", str(root), "--evaluator", str(tmp_path)]) == 2
+    assert "--physgt computes physics metrics only" in capsys.readouterr().err
+    assert _exit_code(["eval", "--physgt", str(root), "--split", "val", "--quiet"]) == 2
+    assert "no successful clean episodes in the val split" in capsys.readouterr().err

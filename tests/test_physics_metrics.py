@@ -1,7 +1,15 @@
 import numpy as np
 import pytest
 
-from evaluators.physics import floating, foot_skate, jerk, max_penetration, penetration
+from evaluators.physics import (
+    floating,
+    foot_skate,
+    jerk,
+    limb_speed,
+    max_penetration,
+    penetration,
+    root_speed,
+)
 from harness.sim import skeleton as sk
 
 
@@ -32,3 +40,16 @@ def test_jerk_of_a_cubic_is_constant():
     pos[..., 0] = (0.001 * frames**3)[:, None]  # third difference = 6e-3 m
     assert jerk(pos) == pytest.approx(6.0)  # mm/frame^3
     assert jerk(pos[:3]) == 0.0
+
+
+def test_root_and_limb_speed_known_values():
+    frames = np.arange(31, dtype=float)
+    pos = np.zeros((31, 24, 3))
+    pos[:, :, 0] = 0.01 * frames[:, None]  # the whole body translates 1 cm per frame along x
+    pos[:, :, 2] = 0.5  # height does not count as travel
+    assert root_speed(pos) == pytest.approx(0.3)  # m/s at 30 fps
+    assert limb_speed(pos) == pytest.approx(0.0)  # no pose change relative to the pelvis
+    pos[:, 1:, 1] += 0.002 * frames[:, None]  # every other body drifts 2 mm per frame sideways
+    assert root_speed(pos) == pytest.approx(0.3)
+    assert limb_speed(pos) == pytest.approx(0.06)  # mean over the 23 bodies other than the pelvis
+    assert root_speed(pos[:1]) == 0.0 and limb_speed(pos[:1]) == 0.0
