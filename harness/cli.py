@@ -177,7 +177,7 @@ def _run(args: argparse.Namespace) -> int:
         args.method, args.ckpt, args.out or f"runs/run/{args.method}", args.reps, args.evaluator, args.guidance,
         args.batch, args.seed, args.max_items, args.mm_texts, args.mm_gens, progress=not args.quiet,
         action_guidance=args.action_guidance, split=args.split, data=args.data, sample_steps=args.sample_steps,
-        execute=args.execute,
+        execute=args.execute, temperature=args.temperature,
     )  # fmt: skip
     view = {
         k: summary[k]
@@ -206,6 +206,13 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
     return value
 
 
@@ -415,6 +422,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--execute", type=_positive_int, metavar="N",
         help="actions of each predicted chunk executed before the policy is asked again, where a "
         "method predicts chunks (MIND; default: the config's, else the whole chunk)",
+    )  # fmt: skip
+    run.add_argument(
+        "--temperature", type=_non_negative_float, metavar="T",
+        help="std of the noise diffusion sampling starts from, where a method samples by diffusion "
+        "(MIND; default: the config's, 1 = the trained distribution; 0 = deterministic)",
     )  # fmt: skip
     run.add_argument(
         "--split", choices=("test", "val"), default="test",

@@ -264,6 +264,8 @@ def test_bad_method_config_and_checkpoint_are_clear_errors(trained, tmp_path, ca
     assert code == 2 and "text_cond 'film'" in err
     code, err = _exit(["run", "--method", "mind", "--guidance", "-2"], capsys)
     assert code == 2 and "--guidance -2.0: a guidance scale must be >= 0" in err
+    code, err = _exit(["run", "--method", "mind", "--temperature", "-1"], capsys)
+    assert code == 2 and "argument --temperature: must be >= 0, got -1" in err
     code, err = _exit(["train", "--method", "mind", "--set", "action_guidance=fast"], capsys)
     assert code == 2 and "MINDConfig.action_guidance expects float, got 'fast'" in err
     code, err = _exit(["train", "--method", "mind", "--set", "action_guidance=-1"], capsys)
@@ -351,13 +353,26 @@ def test_action_guidance_follows_guidance_unless_set(trained):
     assert (p.guidance, p.action_guidance) == (3.5, 1.0)
 
 
+def _lively(policy):
+    """The tiny model's EMA weights barely left their zero-initialised output layers, so its
+    actions are all 0 whatever the noise; random weights (the same for every load) make them
+    depend on the draw, which is what these tests compare."""
+    gen = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        for param in policy.model.parameters():
+            param.copy_(0.3 * torch.randn(param.shape, generator=gen))
+    return policy
+
+
 def test_execute_runs_the_head_of_the_same_chunk_and_replans_sooner(trained):
-    full, head = MIND.load(trained), MIND.load(trained, execute=2)
+    full, head = _lively(MIND.load(trained)), _lively(MIND.load(trained, execute=2))
     assert (full.chunk, head.chunk) == (4, 2)
     hist = np.repeat(np.random.default_rng(0).normal(size=(2, 1, 358)), 16, axis=1)
     for p in (full, head):
         p.begin(["a person waves", "a person jumps"], hist[:, 0], seed=5)
-    np.testing.assert_array_equal(head.act(hist), full.act(hist)[:, :2])  # same draw, its first 2
+    chunk = full.act(hist)
+    assert np.abs(chunk).max() > 0 and not np.array_equal(chunk[:, 0], chunk[:, 1])
+    np.testing.assert_array_equal(head.act(hist), chunk[:, :2])  # same draw, its first 2
     items = [Item("a person waves", 9, "c0", "f0")]
     (r,) = rollout(head, [items], batch=1, seed=3, progress=False)
     assert r.states.shape == (9, 358)  # 9 frames from 2-action chunks: the loop cuts the last one
@@ -366,6 +381,25 @@ def test_execute_runs_the_head_of_the_same_chunk_and_replans_sooner(trained):
             MIND.load(trained, execute=bad)
     with pytest.raises(ValueError, match="execute 0"):
         MINDConfig(**{**TINY, "execute": 0})
+
+
+def test_temperature_scales_the_starting_noise(trained):
+    hist = np.repeat(np.random.default_rng(0).normal(size=(2, 1, 358)), 16, axis=1)
+
+    def draw(policy, seed):
+        policy.begin(["a person waves", "a person jumps"], hist[:, 0], seed=seed)
+        return policy.act(hist)
+
+    default, cold = _lively(MIND.load(trained)), _lively(MIND.load(trained, temperature=0.0))
+    assert (default.temperature, cold.temperature) == (1.0, 0.0)
+    # at temperature 0 DDIM (eta = 0) starts from zeros: the seed no longer matters
+    np.testing.assert_array_equal(draw(cold, 1), draw(cold, 2))
+    assert not np.array_equal(draw(default, 1), draw(default, 2))
+    warm = _lively(MIND.load(trained, temperature=0.5))
+    assert not np.array_equal(draw(default, 1), draw(warm, 1))
+    np.testing.assert_array_equal(draw(default, 1), draw(_lively(MIND.load(trained, temperature=1.0)), 1))
+    with pytest.raises(ValueError, match="temperature -0.5 must be >= 0"):
+        MIND.load(trained, temperature=-0.5)
 
 
 class _ExpertLookup:

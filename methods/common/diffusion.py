@@ -49,13 +49,14 @@ class Diffusion:
         guidance: float,
         generator: torch.Generator | None = None,
         clip: float | None = None,
+        temperature: float = 1.0,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """DDIM from pure noise. Guidance: x0 = x0_u + w (x0_c - x0_u) (w = 1: conditional
+        """DDIM from Gaussian noise of std ``temperature`` (1: the trained distribution). Guidance: x0 = x0_u + w (x0_c - x0_u) (w = 1: conditional
         only, w = 0: text masked); both passes run as one batch of 2B. Returns (x0, hidden,
         hidden_uncond): the final-layer hidden states of the last pass with text (of the
         text-masked pass when w = 0) and, when both ran, of the last text-masked pass (else None)."""
         b = shape[0]
-        x = torch.randn(shape, generator=generator)
+        x = torch.randn(shape, generator=generator) * temperature
         x0 = hidden = hidden_u = None
         for i, k_val in enumerate(self.timesteps.tolist()):
             if guidance in (0.0, 1.0):

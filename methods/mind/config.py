@@ -45,6 +45,10 @@ class MINDConfig:
     # ADiT's own scale; None: the same as ``guidance``. The paper gives one scale "during
     # diffusion sampling" without saying whether the action model is guided too.
     action_guidance: float | None = None
+    # std of the Gaussian DDIM starts from in HIP, IIP and ADiT: 1 samples the trained
+    # distribution, below 1 leans towards its denser modes (a "temperature"); ours, the
+    # paper samples at 1. Measured on val in methods/mind/README.md.
+    temperature: float = 1.0
     text_mask_prob: float = 0.1  # paper
     hip_hidden: str = "clean"  # how HIP/IIP hidden states are taken in training (README); ours
     # --- training (paper: batch 448, 80K iterations)
@@ -99,6 +103,7 @@ class MINDConfig:
         need(self.vae_iters >= 0, "vae_iters must be >= 0")
         need(self.history_noise >= 0, f"history_noise {self.history_noise} must be >= 0")
         need(self.guidance >= 0, f"guidance {self.guidance} must be >= 0")
+        need(self.temperature >= 0, f"temperature {self.temperature} must be >= 0")
         need(
             self.action_guidance is None or self.action_guidance >= 0,
             f"action_guidance {self.action_guidance} must be >= 0 (or unset: the same as guidance)",

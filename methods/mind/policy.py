@@ -22,7 +22,7 @@ class MINDPolicy:
                  latent_mean: torch.Tensor, latent_std: torch.Tensor, cache: TokenCache,
                  guidance: float | None = None, sample_steps: int | None = None,
                  action_guidance: float | None = None, codec: ActionCodec | None = None,
-                 execute: int | None = None):  # fmt: skip
+                 execute: int | None = None, temperature: float | None = None):  # fmt: skip
         from methods.common.diffusion import Diffusion
 
         self.cfg, self.model, self.vae, self.norm = cfg, model.eval(), vae, norm
@@ -35,8 +35,12 @@ class MINDPolicy:
         self.action_guidance = float(action_guidance)
         self.sample_steps = int(sample_steps or cfg.sample_steps)
         self.diffusion = Diffusion(cfg.train_steps, self.sample_steps)
-        if execute is not None:  # an override is checked by the config, as the config's own value
+        # overrides are checked by the config, as the config's own values
+        if execute is not None:
             cfg = self.cfg = replace(cfg, execute=int(execute))
+        if temperature is not None:
+            cfg = self.cfg = replace(cfg, temperature=float(temperature))
+        self.temperature = cfg.temperature
         self.history = cfg.history
         # the harness runs ``chunk`` actions per call: the first ``execute`` of ADiT's chunk
         self.chunk = cfg.execute or cfg.chunk
@@ -78,6 +82,7 @@ class MINDPolicy:
                 (self._b, n, d),
                 self.guidance,
                 self.gen,
+                temperature=self.temperature,
             )
             self.hip_c, self.hip_u = hc, (hu if hu is not None else hc)
 
@@ -93,7 +98,7 @@ class MINDPolicy:
                 lambda x, k, on: self.model.iip_forward(
                     x, k, self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on)
                 ),
-                (b, n, d), self.guidance, self.gen,
+                (b, n, d), self.guidance, self.gen, temperature=self.temperature,
             )  # fmt: skip
             iip_u = iip_u if iip_u is not None else iip_c
         a, _, _ = self.diffusion.sample(
@@ -102,6 +107,6 @@ class MINDPolicy:
                 self._pick(iip_c, iip_u, on),
             ),
             (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
-            clip=self.codec.clip,
+            clip=self.codec.clip, temperature=self.temperature,
         )  # fmt: skip
         return self.codec.decode(a[:, : self.chunk].numpy(), np.asarray(state_history)[:, -1])
