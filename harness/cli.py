@@ -103,6 +103,7 @@ def _collect(args: argparse.Namespace) -> int:
     summary = run_collect(
         args.motions, args.out, workers=args.workers, noisy=args.noisy, noise_std=args.noise_std, seed=args.seed,
         expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
+        families=args.families.split(",") if args.families else None, per_family=args.per_family, split=args.split,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
@@ -312,6 +313,13 @@ def build_parser() -> argparse.ArgumentParser:
     col.add_argument(
         "--clips", type=_positive_int, default=None, metavar="N", help="only the first N clips (quick runs)"
     )
+    col.add_argument(
+        "--families", metavar="F1,F2", help="only clips of these families (quick runs of an expert change)"
+    )
+    col.add_argument(
+        "--per-family", type=_positive_int, metavar="N", help="only the first N clips of each family"
+    )
+    col.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)
 

@@ -156,6 +156,7 @@ def test_killed_collection_resumes_to_the_same_hash(tiny_library, tmp_path):
         (["--noisy", "-1"], "--noisy must be >= 0"),
         (["--expert", "nope"], "unknown expert 'nope'"),
         (["--set", "no_such_field=1"], "no_such_field"),
+        (["--families", "bow,nope"], "no clips of family nope; known: "),
     ],
 )
 def test_collect_bad_input(tiny_library, tmp_path, capsys, extra, message):
@@ -198,3 +199,26 @@ def test_an_interrupted_collection_refuses_a_resume_with_another_config(tiny_lib
     assert {p.name for p in (out / EPISODES_DIR).glob("*.npz")} == kept  # nothing touched
     assert main([*argv, "--noisy", "1"]) == 0  # the same job resumes
     assert (out / "manifest.json").exists()
+
+
+def test_collect_selects_families_per_family_and_split(tiny_library, tmp_path):
+    from harness.expert.commands import select_clips
+    from harness.motion.store import load_library
+
+    clips = load_library(tiny_library)
+    fams = sorted({c.family for c in clips})[:2]
+    some = select_clips(clips, families=fams, per_family=1)
+    assert sorted(c.family for c in some) == fams  # one clip of each, the first in library order
+    for c in some:
+        assert c is next(x for x in clips if x.family == c.family)
+    train = select_clips(clips, split="train")
+    assert train and all(c.split == "train" for c in train)
+    assert len(train) == sum(c.split == "train" for c in clips)
+    with pytest.raises(ValueError, match="no clips match"):
+        select_clips([c for c in clips if c.split != "val"], split="val")
+    out = tmp_path / "d"
+    argv = ["collect", "--motions", str(tiny_library), "--out", str(out), "--families", ",".join(fams),
+            "--per-family", "1", "--noisy", "0", "--workers", "1", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    data = load_dataset(out)
+    assert sorted(data.episodes["family"]) == fams and not data.episodes["noisy"].any()

@@ -12,9 +12,31 @@ from harness.io import write_json_atomic
 JOB_FILE = "collect_job.json"
 
 
+def select_clips(clips, families=None, per_family=None, split=None, where="the library"):
+    """The clips of ``families`` (all when None) of ``split`` (all when None), the first
+    ``per_family`` of each family in library order: a quick, reproducible sample for
+    measuring an expert change on the families it is meant for."""
+    known = sorted({c.family for c in clips})
+    unknown = sorted(set(families or []) - set(known))
+    if unknown:
+        raise ValueError(f"{where}: no clips of family {', '.join(unknown)}; known: {', '.join(known)}")
+    chosen, taken = [], {}
+    for clip in clips:
+        if families and clip.family not in families or split and clip.split != split:
+            continue
+        if per_family is not None and taken.get(clip.family, 0) >= per_family:
+            continue
+        taken[clip.family] = taken.get(clip.family, 0) + 1
+        chosen.append(clip)
+    if not chosen:
+        raise ValueError(f"{where}: no clips match (families {families}, split {split})")
+    return chosen
+
+
 def run_collect(
     motions: str | Path, out: str | Path, workers: int = 2, noisy: int = 2, noise_std: float = 0.01, seed: int = 0,
     expert: str = "id_tracker", expert_config: dict | None = None, limit: int | None = None, progress: bool = True,
+    families: list[str] | None = None, per_family: int | None = None, split: str | None = None,
 ) -> dict:  # fmt: skip
     from harness.data.episodes import load_dataset
     from harness.expert.base import load_expert
@@ -29,7 +51,7 @@ def run_collect(
         raise ValueError(f"--noise-std must be >= 0, got {noise_std}")
     load_expert(expert, build_model(), expert_config)  # fail early on a bad name or config
     lib_manifest = verify_library(motions)
-    clips = load_library(motions)
+    clips = select_clips(load_library(motions), families, per_family, split, motions)
     if limit is not None:
         clips = clips[:limit]
     cfg = CollectConfig(
@@ -58,7 +80,14 @@ def run_collect(
     write_json_atomic(out / JOB_FILE, job)
     # provenance is taken before the run: the code that ran, not the code at the end
     prov = provenance(
-        {"collect": cfg.to_dict(), "motions": str(motions), "limit": limit},
+        {
+            "collect": cfg.to_dict(),
+            "motions": str(motions),
+            "limit": limit,
+            "families": families,
+            "per_family": per_family,
+            "split": split,
+        },  # fmt: skip
         data_hash=lib_manifest["data_hash"],
         seed=seed,
     )
