@@ -317,7 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--families", metavar="F1,F2", help="only clips of these families (quick runs of an expert change)"
     )
     col.add_argument(
-        "--per-family", type=_positive_int, metavar="N", help="only the first N clips of each family"
+        "--per-family",
+        type=_positive_int,
+        metavar="N",
+        help="only N clips of each family, spread evenly over it in library order",
     )
     col.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
     col.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -211,6 +212,11 @@ def test_collect_selects_families_per_family_and_split(tiny_library, tmp_path):
     assert sorted(c.family for c in some) == fams  # one clip of each, the first in library order
     for c in some:
         assert c is next(x for x in clips if x.family == c.family)
+    # a family's clips are spread over, first and last included, in library order
+    grid = [SimpleNamespace(family=f, split="train", n=i) for f, n in (("a", 9), ("b", 2)) for i in range(n)]
+    assert [(c.family, c.n) for c in select_clips(grid, per_family=3)] == [
+        ("a", 0), ("a", 4), ("a", 8), ("b", 0), ("b", 1)
+    ]  # fmt: skip
     train = select_clips(clips, split="train")
     assert train and all(c.split == "train" for c in train)
     assert len(train) == sum(c.split == "train" for c in clips)

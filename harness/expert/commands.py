@@ -13,24 +13,30 @@ JOB_FILE = "collect_job.json"
 
 
 def select_clips(clips, families=None, per_family=None, split=None, where="the library"):
-    """The clips of ``families`` (all when None) of ``split`` (all when None), the first
-    ``per_family`` of each family in library order: a quick, reproducible sample for
-    measuring an expert change on the families it is meant for."""
+    """The clips of ``families`` (all when None) of ``split`` (all when None); with
+    ``per_family``, N of each family spread evenly over its clips in library order (the
+    first and the last included). The library orders a family by its parameter grid (slow
+    before fast, a clip next to its mirror image), so the first N would all be alike: this
+    is a quick, reproducible sample for measuring an expert change on the families it targets."""
+    import numpy as np
+
     known = sorted({c.family for c in clips})
     unknown = sorted(set(families or []) - set(known))
     if unknown:
         raise ValueError(f"{where}: no clips of family {', '.join(unknown)}; known: {', '.join(known)}")
-    chosen, taken = [], {}
-    for clip in clips:
-        if families and clip.family not in families or split and clip.split != split:
-            continue
-        if per_family is not None and taken.get(clip.family, 0) >= per_family:
-            continue
-        taken[clip.family] = taken.get(clip.family, 0) + 1
-        chosen.append(clip)
-    if not chosen:
+    pool = [c for c in clips if (not families or c.family in families) and (not split or c.split == split)]
+    if not pool:
         raise ValueError(f"{where}: no clips match (families {families}, split {split})")
-    return chosen
+    if per_family is None:
+        return pool
+    keep = set()
+    for fam in sorted({c.family for c in pool}):
+        idx = [i for i, c in enumerate(pool) if c.family == fam]
+        if len(idx) <= per_family:
+            keep.update(idx)
+        else:
+            keep.update(idx[int(j)] for j in np.round(np.linspace(0, len(idx) - 1, per_family)))
+    return [c for i, c in enumerate(pool) if i in keep]
 
 
 def run_collect(
