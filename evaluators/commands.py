@@ -97,8 +97,6 @@ def run_physgt_eval(data_dir, split: str = "test", out=None, progress: bool = Tr
     data = load_dataset(data_dir)
     prov = provenance({"physgt": str(data_dir), "split": split}, data.data_hash, 0)
     summary: dict = {"method": "phys-gt", "data": str(data_dir), "split": split, "data_hash": data.data_hash}
-    if data.split_episodes(split, clean_only=True).empty:
-        raise ValueError(f"{data_dir}: no successful clean episodes in the {split} split")
     summary.update(physgt_physics_table(data, split, Kinematics(build_model()), progress=progress))
     summary["seconds"] = time.perf_counter() - t0
     summary["provenance"] = prov

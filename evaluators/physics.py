@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from harness.motion.clip import FPS  # every trajectory runs at the clips' rate (the control rate)
 from harness.sim import skeleton as sk
 
-#: frames per second of every trajectory (the control rate)
-FPS = 30.0
 #: contact tolerance (m): CLoSD's 5 mm
 CONTACT_TOL = 0.005
 

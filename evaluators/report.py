@@ -89,6 +89,8 @@ def physgt_physics_table(data: PhysDataset, split: str, kin: Kinematics, progres
     """The same physics metrics for the Phys-GT row: the successful clean episodes of ``split``
     (none of them fell: the expert's failures are not Phys-GT)."""
     rows = data.split_episodes(split, clean_only=True)
+    if rows.empty:
+        raise ValueError(f"{data.root}: no successful clean episodes in the {split} split")
 
     def trajectories():
         for row in rows.itertuples():

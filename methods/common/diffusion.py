@@ -51,8 +51,9 @@ class Diffusion:
         clip: float | None = None,
         temperature: float = 1.0,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """DDIM from Gaussian noise of std ``temperature`` (1: the trained distribution). Guidance: x0 = x0_u + w (x0_c - x0_u) (w = 1: conditional
-        only, w = 0: text masked); both passes run as one batch of 2B. Returns (x0, hidden,
+        """DDIM from Gaussian noise of std ``temperature`` (1: the trained distribution).
+        Guidance: x0 = x0_u + w (x0_c - x0_u) (w = 1: conditional only, w = 0: text masked);
+        both passes run as one batch of 2B. Returns (x0, hidden,
         hidden_uncond): the final-layer hidden states of the last pass with text (of the
         text-masked pass when w = 0) and, when both ran, of the last text-masked pass (else None)."""
         b = shape[0]
