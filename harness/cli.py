@@ -104,6 +104,7 @@ def _collect(args: argparse.Namespace) -> int:
         args.motions, args.out, workers=args.workers, noisy=args.noisy, noise_std=args.noise_std, seed=args.seed,
         expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
         families=args.families.split(",") if args.families else None, per_family=args.per_family, split=args.split,
+        retries=[] if args.no_retries else [_parse_sets(r.split(",")) for r in args.retry] if args.retry else None,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
@@ -310,6 +311,14 @@ def build_parser() -> argparse.ArgumentParser:
     col.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="expert config override (repeatable)"
     )
+    col.add_argument(
+        "--retry",
+        action="append",
+        metavar="KEY=VALUE[,KEY=VALUE]",
+        help="expert config override to roll a failed episode out again with (repeatable, tried in "
+        "order); replaces the expert's default retries (id_tracker: four gain sets, see README)",
+    )
+    col.add_argument("--no-retries", action="store_true", help="one attempt per episode")
     col.add_argument(
         "--clips", type=_positive_int, default=None, metavar="N", help="only the first N clips (quick runs)"
     )

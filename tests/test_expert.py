@@ -31,7 +31,7 @@ def _family_clip(family):
 
 def test_holds_the_neutral_pose(tracker, model, neutral):
     clip = MotionClip.from_qpos("P0", np.tile(neutral, (91, 1)), ["a person stands still"], split="train")
-    ep, _, force = tracker.run(clip, "P0_0", noisy=False)
+    ep, _, _, force = tracker.run(clip, "P0_0", noisy=False)
     assert ep.success and ep.gmpjpe_mm < 10.0 and ep.max_error_mm < 20.0
     assert force == 0.0  # only actuators and contacts act on the body
     assert ep.states.shape == (90, 358) and ep.actions.shape == (90, 69) and ep.body_pos.shape == (90, 24, 3)
@@ -41,7 +41,7 @@ def test_holds_the_neutral_pose(tracker, model, neutral):
 @pytest.mark.parametrize("family", ["wave_one_hand", "squat", "walk_backward"])
 def test_tracks_library_clips(tracker, family):
     clip = _family_clip(family)
-    ep, wall, force = tracker.run(clip, clip.clip_id + "_0", noisy=False)
+    ep, wall, _, force = tracker.run(clip, clip.clip_id + "_0", noisy=False)
     assert ep.success, (family, ep.max_error_mm)
     assert ep.gmpjpe_mm < 60.0
     assert force == 0.0
@@ -51,8 +51,8 @@ def test_tracks_library_clips(tracker, family):
 def test_a_mirrored_clip_tracks_like_its_source(tracker):
     # the body is symmetric, so the library's left/right augmentation is exact in physics
     clip = _family_clip("hop_one_foot")
-    ep, _, _ = tracker.run(clip, clip.clip_id + "_0", noisy=False)
-    mirror, _, _ = tracker.run(clip.mirrored(), "M" + clip.clip_id + "_0", noisy=False)
+    ep, *_ = tracker.run(clip, clip.clip_id + "_0", noisy=False)
+    mirror, *_ = tracker.run(clip.mirrored(), "M" + clip.clip_id + "_0", noisy=False)
     assert ep.success and mirror.success
     assert mirror.gmpjpe_mm == pytest.approx(ep.gmpjpe_mm, abs=0.5)
     np.testing.assert_allclose(mirror.body_pos[:, :, 1].mean(), -ep.body_pos[:, :, 1].mean(), atol=1e-3)
@@ -62,7 +62,7 @@ def test_forward_feedforward_tracks_a_hop_better_than_central_differences():
     clip = _family_clip("hop_one_foot")
     errors = {}
     for ff in ("forward", "central"):
-        ep, _, _ = Tracker(CollectConfig(expert_config={"feedforward": ff})).run(clip, "h_0", noisy=False)
+        ep, *_ = Tracker(CollectConfig(expert_config={"feedforward": ff})).run(clip, "h_0", noisy=False)
         errors[ff] = ep.gmpjpe_mm if ep.success else np.inf
     assert errors["forward"] < errors["central"], errors
 
@@ -83,14 +83,37 @@ def test_unknown_feedforward_is_refused(model):
 
 def test_episodes_are_deterministic_and_noise_is_per_episode(tracker):
     clip = _family_clip("raise_both_arms")
-    a, _, _ = tracker.run(clip, clip.clip_id + "_1", noisy=True)
-    b, _, _ = tracker.run(clip, clip.clip_id + "_1", noisy=True)
-    c, _, _ = tracker.run(clip, clip.clip_id + "_2", noisy=True)
-    clean, _, _ = tracker.run(clip, clip.clip_id + "_0", noisy=False)
+    a, *_ = tracker.run(clip, clip.clip_id + "_1", noisy=True)
+    b, *_ = tracker.run(clip, clip.clip_id + "_1", noisy=True)
+    c, *_ = tracker.run(clip, clip.clip_id + "_2", noisy=True)
+    clean, *_ = tracker.run(clip, clip.clip_id + "_0", noisy=False)
     np.testing.assert_array_equal(a.states, b.states)
     assert not np.array_equal(a.states, c.states)  # another episode, another noise draw
     assert not np.array_equal(a.states, clean.states)
     assert a.noisy and a.noise_std == 0.01 and not clean.noisy
+
+
+#: a PD lead this far behind the state makes the tracker fall within a second (measured)
+_FALLING = {"lead": -2.0}
+
+
+def test_a_failed_episode_is_rolled_out_again_from_the_start_with_the_next_retry():
+    clip = _family_clip("bow")
+    eid = clip.clip_id + "_1"
+    alone, *_ = Tracker(CollectConfig(noisy=1, expert_config=_FALLING)).run(clip, eid, noisy=True)
+    assert not alone.success and alone.extra["attempt"] == 0
+    retried = Tracker(CollectConfig(noisy=1, expert_config=_FALLING, retries=({"lead": 0.5},)))
+    ep, wall, sim, force = retried.run(clip, eid, noisy=True)
+    assert ep.success and ep.extra["attempt"] == 1 and force == 0.0
+    assert sim == pytest.approx(alone.seconds + ep.seconds)  # the failed attempt is counted
+    # the retry is a fresh rollout with the same noise draws, nothing kept from the fall
+    fresh, *_ = Tracker(CollectConfig(noisy=1, expert_config={"lead": 0.5})).run(clip, eid, noisy=True)
+    np.testing.assert_array_equal(ep.states, fresh.states)
+    np.testing.assert_array_equal(ep.actions, fresh.actions)
+    # an episode that no attempt tracks keeps the last attempt, marked as such
+    hopeless = Tracker(CollectConfig(noisy=0, expert_config=_FALLING, retries=({"lead": -2.5},)))
+    ep, *_ = hopeless.run(clip, clip.clip_id + "_0", noisy=False)
+    assert not ep.success and ep.extra["attempt"] == 1
 
 
 @pytest.fixture(scope="module")
@@ -165,6 +188,30 @@ def test_collect_bad_input(tiny_library, tmp_path, capsys, extra, message):
         main(["collect", "--motions", str(tiny_library), "--out", str(tmp_path / "d"), "--quiet", *extra])
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_collect_reports_retries_and_refuses_a_bad_one(tiny_library, tmp_path, capsys):
+    out = tmp_path / "d"
+    argv = _collect_argv(tiny_library, out, "--noisy", "0", "--workers", "1", "--set", "lead=-2")
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--retry", "lead=0.5", "--retry", "lead=0.5,nope=1"])
+    assert exc.value.code == 2 and "retry 2" in capsys.readouterr().err
+    assert main([*argv, "--retry", "lead=0.5"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["success_rate"] == 1.0 and summary["first_attempt_success_rate"] == 0.0
+    assert summary["successes_by_attempt"] == {"1": 1}
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["collect_config"]["retries"] == [{"lead": 0.5}]
+    # the defaults: the expert's own, and none with --no-retries
+    from harness.expert.base import default_retries
+    from harness.expert.id_tracker import InverseDynamicsTracker
+
+    assert default_retries("id_tracker") == [dict(r) for r in InverseDynamicsTracker.default_retries]
+    assert (
+        main(_collect_argv(tiny_library, tmp_path / "e", "--noisy", "0", "--workers", "1", "--no-retries"))
+        == 0
+    )
+    assert json.loads((tmp_path / "e" / "manifest.json").read_text())["collect_config"]["retries"] == []
 
 
 def _collect_argv(library, out, *extra) -> list[str]:

@@ -34,13 +34,24 @@ def available_experts() -> dict[str, object]:
     return found
 
 
-def load_expert(name: str, model: mujoco.MjModel, config: dict | None = None) -> Expert:
-    """Instantiate the expert registered as ``name`` (config: its dataclass fields)."""
+def expert_class(name: str) -> type:
+    """The class registered as ``name``."""
     experts = available_experts()
     if name not in experts:
         raise ValueError(f"unknown expert {name!r}; known: {', '.join(sorted(experts))}")
     cls = experts[name]
-    cls = cls.load() if hasattr(cls, "load") else cls
+    return cls.load() if hasattr(cls, "load") else cls
+
+
+def default_retries(name: str) -> list[dict]:
+    """The config overrides ``harness collect`` retries a failed episode with, by default:
+    the expert class's ``default_retries`` (none if it has none)."""
+    return [dict(r) for r in getattr(expert_class(name), "default_retries", ())]
+
+
+def load_expert(name: str, model: mujoco.MjModel, config: dict | None = None) -> Expert:
+    """Instantiate the expert registered as ``name`` (config: its dataclass fields)."""
+    cls = expert_class(name)
     if name == "id_tracker":
         from dataclasses import fields
 

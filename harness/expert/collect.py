@@ -6,6 +6,17 @@ targets while the *recorded* action is the expert's clean one, so the data shows
 the expert recovers from perturbed states. Every rollout starts at the clip's first
 frame (as PHC) and fails as soon as the mean body-position error exceeds 0.5 m.
 
+An episode whose rollout fails is rolled out again from the start with the next of the
+expert-config overrides in ``CollectConfig.retries`` (same noise draws), until one
+succeeds or the list is exhausted; the episode keeps the last attempt and records which
+one it was (``extra["attempt"]``, 0 = the expert's own config). The tracker is a one-step
+greedy controller on a knife edge in jumps and brisk walks, and which clips it loses
+changes with its gains: no single gain set beats the defaults, but on 144 clips of the 12
+hardest families the union of six sets tracks 80 % against 67 % (README). This is
+PHC's answer to hard sequences (more primitives for what the first one fails) in the
+cheapest form: each attempt is a complete physical rollout, no force is added, and the
+collection speed counts the wall time of every attempt.
+
 Each finished episode is written atomically to ``OUT/episodes/``; an interrupted
 collection resumes by skipping finished episodes, and the final consolidation
 (``harness.data.episodes.finalize``) is deterministic, so interrupted + resumed equals
@@ -42,9 +53,13 @@ class CollectConfig:
     expert: str = "id_tracker"
     expert_config: dict = field(default_factory=dict)
     fail_distance: float = FAIL_DISTANCE
+    #: expert-config overrides tried in order after a failed rollout (each over expert_config)
+    retries: tuple[dict, ...] = ()
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        out["retries"] = [dict(r) for r in self.retries]  # as JSON reads it back
+        return out
 
 
 def episode_ids(clip_id: str, cfg: CollectConfig) -> list[str]:
@@ -65,12 +80,27 @@ class Tracker:
         self.cfg = cfg
         self.env = HumanoidEnv(1, nthread=1)
         self.kin = Kinematics(self.env.model)
-        self.expert = load_expert(cfg.expert, self.env.model, cfg.expert_config)
+        self.experts = [
+            load_expert(cfg.expert, self.env.model, {**cfg.expert_config, **override})
+            for override in ({}, *cfg.retries)
+        ]
 
-    def run(self, clip: MotionClip, episode_id: str, noisy: bool) -> tuple[Episode, float, float]:
-        """Roll out one episode. Returns (episode, wall seconds, max external force)."""
+    def run(self, clip: MotionClip, episode_id: str, noisy: bool) -> tuple[Episode, float, float, float]:
+        """Roll out one episode, retrying failed attempts with ``cfg.retries``.
+
+        Returns (episode, wall seconds of every attempt, simulated seconds of every
+        attempt, max external force)."""
+        ref = Reference.from_clip(clip, self.env.model, self.kin)
+        wall = sim = force = 0.0
+        for attempt, expert in enumerate(self.experts):
+            ep, w, f = self._attempt(expert, attempt, ref, clip, episode_id, noisy)
+            wall, sim, force = wall + w, sim + ep.seconds, max(force, f)
+            if ep.success:
+                break
+        return ep, wall, sim, force
+
+    def _attempt(self, expert, attempt: int, ref: Reference, clip: MotionClip, episode_id: str, noisy: bool):
         env, cfg = self.env, self.cfg
-        ref = Reference.from_clip(clip, env.model, self.kin)
         rng = np.random.default_rng(_noise_seed(cfg, episode_id))
         t0 = time.perf_counter()
         states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
@@ -78,7 +108,7 @@ class Tracker:
         actions, errors = [], []
         success = True
         for k in range(ref.num_frames - 1):
-            action = self.expert.act(ref, k, env.qpos[0], env.qvel[0])
+            action = expert.act(ref, k, env.qpos[0], env.qvel[0])
             executed = action + cfg.noise_std * rng.standard_normal(action.shape) if noisy else action
             out = env.step(np.clip(executed, -np.pi, np.pi)[None])
             actions.append(action)
@@ -105,7 +135,7 @@ class Tracker:
             max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
             states=states_a, actions=actions_a, body_pos=np.asarray(body_pos[:n], dtype=np.float32),
             lowest=np.asarray(lowest[:n], dtype=np.float32), qpos=np.asarray(qpos[:n], dtype=np.float32),
-            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id)},
+            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id), "attempt": attempt},
         )  # fmt: skip
         return ep, wall, self.env.external_force()
 
@@ -123,10 +153,17 @@ def _track_clip(args) -> list[dict]:
     assert _WORKER is not None
     results = []
     for episode_id, noisy in todo:
-        ep, wall, force = _WORKER.run(clip, episode_id, noisy)
+        ep, wall, sim, force = _WORKER.run(clip, episode_id, noisy)
         write_episode(out_dir, ep)
         results.append(
-            {"episode_id": episode_id, "wall": wall, "sim": ep.seconds, "force": force, "success": ep.success}
+            {
+                "episode_id": episode_id,
+                "wall": wall,
+                "sim": sim,
+                "kept": ep.seconds,
+                "force": force,
+                "success": ep.success,
+            }
         )
     return results
 
@@ -151,33 +188,37 @@ def collect(
         if todo:
             jobs.append((out_dir, clip, todo))
     n_todo = sum(len(j[2]) for j in jobs)
-    wall = sim = force = 0.0
+    totals = {"wall": 0.0, "sim": 0.0, "kept": 0.0, "force": 0.0}
     bar = tqdm(
         total=len(order), initial=len(order) - n_todo, desc="collect", unit="episode", disable=not progress
     )
+
+    def add(res: list[dict]) -> None:
+        for r in res:
+            for key in ("wall", "sim", "kept"):
+                totals[key] += r[key]
+            totals["force"] = max(totals["force"], r["force"])
+        bar.update(len(res))
+
     if jobs:
         if workers <= 1:
             _init_worker(cfg)
-            results = map(_track_clip, jobs)
-            for res in results:
-                for r in res:
-                    wall, sim, force = wall + r["wall"], sim + r["sim"], max(force, r["force"])
-                bar.update(len(res))
+            for res in map(_track_clip, jobs):
+                add(res)
         else:
             with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(cfg,)) as pool:
                 for res in pool.map(_track_clip, jobs, chunksize=1):
-                    for r in res:
-                        wall, sim, force = wall + r["wall"], sim + r["sim"], max(force, r["force"])
-                    bar.update(len(res))
+                    add(res)
     bar.close()
     manifest = {"collect_config": cfg.to_dict(), **(manifest_extra or {})}
     manifest = finalize(out_dir, order, manifest)
     return {
         "manifest": manifest,
         "new_episodes": n_todo,
-        "sim_seconds": sim,
-        "wall_seconds_in_rollouts": wall,
-        "max_external_force": force,
+        "sim_seconds": totals["sim"],  # every attempt's simulated seconds
+        "episode_seconds": totals["kept"],  # the seconds of the episodes kept (last attempts)
+        "wall_seconds_in_rollouts": totals["wall"],  # every attempt's
+        "max_external_force": totals["force"],
     }
 
 
@@ -190,9 +231,10 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
         by_family[fam] = round(float(grp["success"].mean()), 4)
     clean_by_family = {fam: round(float(g["success"].mean()), 4) for fam, g in clean.groupby("family")}
     ok_clean = clean[clean["success"]]
-    kinds = {}
-    for row in table.itertuples(index=False):
-        kinds.setdefault(row.family, json.loads(row.extra).get("kind", ""))
+    # datasets collected before retries existed have no "attempt": their only one was 0
+    attempt = table["extra"].map(lambda e: json.loads(e).get("attempt", 0))
+    first = table["success"] & (attempt == 0)
+    wall = run["wall_seconds_in_rollouts"]
     return {
         "episodes": int(len(table)),
         "clean_episodes": int(len(clean)),
@@ -203,10 +245,17 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
         "clean_success_rate_by_family": dict(sorted(clean_by_family.items())),
         "gmpjpe_mm": round(float(ok_clean["gmpjpe_mm"].mean()), 2) if len(ok_clean) else None,
         "rows": int(data.manifest["rows"]),
-        "sim_seconds_per_wall_second_per_worker": round(
-            run["sim_seconds"] / run["wall_seconds_in_rollouts"], 2
-        )
-        if run["wall_seconds_in_rollouts"] > 0
+        "first_attempt_success_rate": round(float(first.mean()), 4),
+        "first_attempt_clean_success_rate": round(float(first[~table["noisy"]].mean()), 4)
+        if len(clean)
+        else 0.0,
+        "successes_by_attempt": {
+            int(a): int(n) for a, n in sorted(attempt[table["success"]].value_counts().items())
+        },
+        # simulator throughput over every attempt, and the rate the kept episodes grow at
+        "sim_seconds_per_wall_second_per_worker": round(run["sim_seconds"] / wall, 2) if wall > 0 else None,
+        "episode_seconds_per_wall_second_per_worker": round(run["episode_seconds"] / wall, 2)
+        if wall > 0
         else None,
         "new_episodes_this_run": run["new_episodes"],
         "max_external_force": run["max_external_force"],

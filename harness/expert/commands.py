@@ -43,9 +43,11 @@ def run_collect(
     motions: str | Path, out: str | Path, workers: int = 2, noisy: int = 2, noise_std: float = 0.01, seed: int = 0,
     expert: str = "id_tracker", expert_config: dict | None = None, limit: int | None = None, progress: bool = True,
     families: list[str] | None = None, per_family: int | None = None, split: str | None = None,
+    retries: list[dict] | None = None,
 ) -> dict:  # fmt: skip
+    """Collect (or resume) a dataset; ``retries`` None takes the expert's ``default_retries``."""
     from harness.data.episodes import load_dataset
-    from harness.expert.base import load_expert
+    from harness.expert.base import default_retries, load_expert
     from harness.expert.collect import CollectConfig, collect, summarise
     from harness.motion.store import load_library, verify_library
     from harness.provenance import package_versions, provenance
@@ -55,13 +57,26 @@ def run_collect(
         raise ValueError(f"--noisy must be >= 0, got {noisy}")
     if noise_std < 0:
         raise ValueError(f"--noise-std must be >= 0, got {noise_std}")
-    load_expert(expert, build_model(), expert_config)  # fail early on a bad name or config
+    model = build_model()
+    load_expert(expert, model, expert_config)  # fail early on a bad name or config
+    if retries is None:
+        retries = default_retries(expert)
+    for k, override in enumerate(retries):
+        try:
+            load_expert(expert, model, {**(expert_config or {}), **override})
+        except ValueError as err:
+            raise ValueError(f"retry {k + 1} {override}: {err}") from err
     lib_manifest = verify_library(motions)
     clips = select_clips(load_library(motions), families, per_family, split, motions)
     if limit is not None:
         clips = clips[:limit]
     cfg = CollectConfig(
-        noisy=noisy, noise_std=noise_std, seed=seed, expert=expert, expert_config=expert_config or {}
+        noisy=noisy,
+        noise_std=noise_std,
+        seed=seed,
+        expert=expert,
+        expert_config=expert_config or {},
+        retries=tuple(dict(r) for r in retries),
     )
     out = Path(out)
     extra = {

@@ -76,6 +76,11 @@ class InverseDynamicsTracker:
     """
 
     name = "id_tracker"
+    #: gain sets ``harness collect`` rolls a failed episode out again with, in order. Chosen
+    #: greedily on 12 train clips of each of the 12 hardest families (clean rollouts): the
+    #: defaults track 67.4 % of them, adding these in turn 79.9, 84.7, 87.5, 88.2 %; each
+    #: alone tracks 65.3, 59.7, 54.2, 55.6 % (README, "Retries")
+    default_retries = ({"mu": 0.7}, {"contact_weight": 0.0}, {"lead": 0.4}, {"contact_damping": 20.0})
 
     def __init__(
         self, model: mujoco.MjModel, config: TrackerConfig = TrackerConfig(), sim: SimConfig = SimConfig()
