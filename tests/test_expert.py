@@ -101,7 +101,7 @@ def test_a_failed_episode_is_rolled_out_again_from_the_start_with_the_next_retry
     clip = _family_clip("bow")
     eid = clip.clip_id + "_1"
     alone, *_ = Tracker(CollectConfig(noisy=1, expert_config=_FALLING)).run(clip, eid, noisy=True)
-    assert not alone.success and alone.extra["attempt"] == 0
+    assert not alone.success and "attempt" not in alone.extra  # as before retries existed
     retried = Tracker(CollectConfig(noisy=1, expert_config=_FALLING, retries=({"lead": 0.5},)))
     ep, wall, sim, force = retried.run(clip, eid, noisy=True)
     assert ep.success and ep.extra["attempt"] == 1 and force == 0.0

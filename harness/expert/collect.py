@@ -8,13 +8,14 @@ frame (as PHC) and fails as soon as the mean body-position error exceeds 0.5 m.
 
 An episode whose rollout fails is rolled out again from the start with the next of the
 expert-config overrides in ``CollectConfig.retries`` (same noise draws), until one
-succeeds or the list is exhausted; the episode keeps the last attempt and records which
-one it was (``extra["attempt"]``, 0 = the expert's own config). The tracker is a one-step
-greedy controller on a knife edge in jumps and brisk walks, and which clips it loses
-changes with its gains: no single gain set beats the defaults, but on 144 clips of the 12
-hardest families the union of six sets tracks 80 % against 67 % (README). This is
-PHC's answer to hard sequences (more primitives for what the first one fails) in the
-cheapest form: each attempt is a complete physical rollout, no force is added, and the
+succeeds or the list is exhausted; the episode keeps the last attempt and, when retries
+are configured, records which one it was (``extra["attempt"]``, 0 = the expert's own
+config). The tracker is a one-step greedy controller on a knife edge in jumps and brisk
+walks, and which clips it loses changes with its gains: no single gain set beats the
+defaults, but on 144 train clips of the 12 hardest families the defaults and the
+id_tracker's four retries together track 88 % against 67 % (README, "Retries"). It is the
+cheapest form of PHC's progressive primitives (more capacity for the sequences the first
+one fails): each attempt is a complete physical rollout, no force is ever added, and the
 collection speed counts the wall time of every attempt.
 
 Each finished episode is written atomically to ``OUT/episodes/``; an interrupted
@@ -135,8 +136,10 @@ class Tracker:
             max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
             states=states_a, actions=actions_a, body_pos=np.asarray(body_pos[:n], dtype=np.float32),
             lowest=np.asarray(lowest[:n], dtype=np.float32), qpos=np.asarray(qpos[:n], dtype=np.float32),
-            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id), "attempt": attempt},
+            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id)},
         )  # fmt: skip
+        if cfg.retries:  # without retries, episodes stay byte-identical to those before retries existed
+            ep.extra["attempt"] = attempt
         return ep, wall, self.env.external_force()
 
 
