@@ -202,16 +202,20 @@ def test_collect_reports_retries_and_refuses_a_bad_one(tiny_library, tmp_path, c
     assert summary["successes_by_attempt"] == {"1": 1}
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["collect_config"]["retries"] == [{"lead": 0.5}]
-    # the defaults: the expert's own, and none with --no-retries
-    from harness.expert.base import default_retries
+    # without --retry a collection takes the expert's own retries, and none with --no-retries
     from harness.expert.id_tracker import InverseDynamicsTracker
 
-    assert default_retries("id_tracker") == [dict(r) for r in InverseDynamicsTracker.default_retries]
-    assert (
-        main(_collect_argv(tiny_library, tmp_path / "e", "--noisy", "0", "--workers", "1", "--no-retries"))
-        == 0
-    )
-    assert json.loads((tmp_path / "e" / "manifest.json").read_text())["collect_config"]["retries"] == []
+    for name, flags, expected in (
+        ("e", [], [dict(r) for r in InverseDynamicsTracker.default_retries]),
+        ("f", ["--no-retries"], []),
+    ):
+        assert (
+            main(_collect_argv(tiny_library, tmp_path / name, "--noisy", "0", "--workers", "1", *flags)) == 0
+        )
+        assert (
+            json.loads((tmp_path / name / "manifest.json").read_text())["collect_config"]["retries"]
+            == expected
+        )
 
 
 def _collect_argv(library, out, *extra) -> list[str]:

@@ -12,8 +12,8 @@ succeeds or the list is exhausted; the episode keeps the last attempt and, when 
 are configured, records which one it was (``extra["attempt"]``, 0 = the expert's own
 config). The tracker is a one-step greedy controller on a knife edge in jumps and brisk
 walks, and which clips it loses changes with its gains: no single gain set beats the
-defaults, but on 144 train clips of the 12 hardest families the defaults and the
-id_tracker's four retries together track 88 % against 67 % (README, "Retries"). It is the
+defaults, but together they track many more clips (the measurement is with
+``InverseDynamicsTracker.default_retries`` and in the README, "Retries"). It is the
 cheapest form of PHC's progressive primitives (more capacity for the sequences the first
 one fails): each attempt is a complete physical rollout, no force is ever added, and the
 collection speed counts the wall time of every attempt.
