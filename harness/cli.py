@@ -105,6 +105,7 @@ def _collect(args: argparse.Namespace) -> int:
         expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
         families=args.families.split(",") if args.families else None, per_family=args.per_family, split=args.split,
         retries=[] if args.no_retries else [_parse_sets(r.split(",")) for r in args.retry] if args.retry else None,
+        rewind=args.rewind, max_attempts=args.max_attempts,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
@@ -319,6 +320,22 @@ def build_parser() -> argparse.ArgumentParser:
         "order); replaces the expert's default retries (id_tracker: four gain sets, see README)",
     )
     col.add_argument("--no-retries", action="store_true", help="one attempt per episode")
+    col.add_argument(
+        "--rewind",
+        type=int,
+        default=None,
+        metavar="FRAMES",
+        help="after a failure, back up to a checkpoint FRAMES..2 FRAMES frames before it and go on with "
+        "the next retry config; 0: start over from frame 0 (default: the expert's; id_tracker: see README)",
+    )
+    col.add_argument(
+        "--max-attempts",
+        type=int,
+        default=None,
+        metavar="N",
+        help="rollouts per episode at most, the first included; 0: one per expert config "
+        "(default: the expert's)",
+    )
     col.add_argument(
         "--clips", type=_positive_int, default=None, metavar="N", help="only the first N clips (quick runs)"
     )

@@ -132,3 +132,19 @@ def test_same_actions_same_states_any_thread_count(neutral, rng):
         env.reset()
         results.append(np.stack([env.step(a).states for a in actions]))
     np.testing.assert_array_equal(results[0], results[1])
+
+
+def test_restoring_a_snapshot_continues_bit_for_bit(neutral, rng):
+    env = HumanoidEnv(2, nthread=1)
+    env.reset()
+    actions = np.tile(neutral[7:], (2, 1)) + rng.normal(0, 0.1, (30, 2, 69))
+    for a in actions[:10]:
+        env.step(a)
+    snap = env.snapshot()
+    straight = np.stack([env.step(a).states for a in actions[10:]])
+    env.reset()  # somewhere else entirely, then back
+    env.restore(snap)
+    again = np.stack([env.step(a).states for a in actions[10:]])
+    np.testing.assert_array_equal(straight, again)
+    with pytest.raises(ValueError, match=r"snapshot must have shape \(2, 226\)"):
+        env.restore(snap[:, :151])

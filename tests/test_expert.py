@@ -116,6 +116,43 @@ def test_a_failed_episode_is_rolled_out_again_from_the_start_with_the_next_retry
     assert not ep.success and ep.extra["attempt"] == 1
 
 
+def test_a_rewind_goes_on_from_a_checkpoint_before_the_failure_as_one_continuous_rollout(model):
+    from harness.expert.base import load_expert
+    from harness.expert.collect import _noise_seed
+    from harness.expert.reference import Reference
+    from harness.sim.env import HumanoidEnv
+
+    clip = _family_clip("bow")
+    eid = clip.clip_id + "_1"
+    alone, *_ = Tracker(CollectConfig(noisy=1, expert_config=_FALLING)).run(clip, eid, noisy=True)
+    fail = alone.extra["frames_tracked"] - 1
+    rewind = fail // 3  # the first checkpoint it backs up to is then past frame 0
+    cfg = CollectConfig(
+        noisy=1, expert_config=_FALLING, retries=({"lead": 0.5},), rewind=rewind, max_attempts=6
+    )
+    ep, _, sim, force = Tracker(cfg).run(clip, eid, noisy=True)
+    at = (fail - rewind) // rewind * rewind
+    assert ep.success and force == 0.0 and ep.extra["schedule"] == [[0, 0], [at, 1]]
+    assert sim == pytest.approx((fail + 1 + clip.num_frames - 1 - at) / clip.fps)  # both attempts count
+    # the same schedule rolled out in one go, from scratch: bit for bit the kept episode
+    env = HumanoidEnv(1, nthread=1)
+    ref = Reference.from_clip(clip, env.model)
+    experts = [
+        load_expert("id_tracker", env.model, _FALLING),
+        load_expert("id_tracker", env.model, {"lead": 0.5}),
+    ]
+    noise = 0.01 * np.random.default_rng(_noise_seed(cfg, eid)).standard_normal((ref.num_frames - 1, 69))
+    states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
+    actions = []
+    for k in range(ref.num_frames - 1):
+        actions.append(experts[int(k >= at)].act(ref, k, env.qpos[0], env.qvel[0]))
+        states.append(env.step(np.clip(actions[-1] + noise[k], -np.pi, np.pi)[None]).states[0])
+    np.testing.assert_array_equal(ep.states, np.asarray(states[:-1], np.float32))
+    np.testing.assert_array_equal(ep.actions, np.asarray(actions, np.float32))
+    # a collect config without rewinds writes the manifest it wrote before they existed
+    assert "rewind" not in CollectConfig().to_dict() and cfg.to_dict()["rewind"] == rewind
+
+
 @pytest.fixture(scope="module")
 def tiny_library(tmp_path_factory):
     out = tmp_path_factory.mktemp("lib") / "motions"
@@ -178,6 +215,7 @@ def test_killed_collection_resumes_to_the_same_hash(tiny_library, tmp_path):
     "extra,message",
     [
         (["--noisy", "-1"], "--noisy must be >= 0"),
+        (["--rewind", "-1"], "--rewind must be >= 0"),
         (["--expert", "nope"], "unknown expert 'nope'"),
         (["--set", "no_such_field=1"], "no_such_field"),
         (["--families", "bow,nope"], "no clips of family nope; known: "),
@@ -205,17 +243,17 @@ def test_collect_reports_retries_and_refuses_a_bad_one(tiny_library, tmp_path, c
     # without --retry a collection takes the expert's own retries, and none with --no-retries
     from harness.expert.id_tracker import InverseDynamicsTracker
 
-    for name, flags, expected in (
-        ("e", [], [dict(r) for r in InverseDynamicsTracker.default_retries]),
-        ("f", ["--no-retries"], []),
+    search = InverseDynamicsTracker.default_search
+    for name, flags, expected, rewind in (
+        ("e", [], [dict(r) for r in InverseDynamicsTracker.default_retries], search["rewind"]),
+        ("f", ["--no-retries"], [], None),  # as before retries existed: no search fields
+        ("g", ["--rewind", "0"], [dict(r) for r in InverseDynamicsTracker.default_retries], None),
     ):
         assert (
             main(_collect_argv(tiny_library, tmp_path / name, "--noisy", "0", "--workers", "1", *flags)) == 0
         )
-        assert (
-            json.loads((tmp_path / name / "manifest.json").read_text())["collect_config"]["retries"]
-            == expected
-        )
+        config = json.loads((tmp_path / name / "manifest.json").read_text())["collect_config"]
+        assert config["retries"] == expected and config.get("rewind") == rewind
 
 
 def _collect_argv(library, out, *extra) -> list[str]:

@@ -49,6 +49,12 @@ def default_retries(name: str) -> list[dict]:
     return [dict(r) for r in getattr(expert_class(name), "default_retries", ())]
 
 
+def default_search(name: str) -> dict:
+    """How ``harness collect`` searches over those retries by default: the expert class's
+    ``default_search`` (``rewind``, ``max_attempts``; none: start over once per config)."""
+    return dict(getattr(expert_class(name), "default_search", {}))
+
+
 def load_expert(name: str, model: mujoco.MjModel, config: dict | None = None) -> Expert:
     """Instantiate the expert registered as ``name`` (config: its dataclass fields)."""
     cls = expert_class(name)

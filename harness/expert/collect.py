@@ -6,17 +6,17 @@ targets while the *recorded* action is the expert's clean one, so the data shows
 the expert recovers from perturbed states. Every rollout starts at the clip's first
 frame (as PHC) and fails as soon as the mean body-position error exceeds 0.5 m.
 
-An episode whose rollout fails is rolled out again from the start with the next of the
-expert-config overrides in ``CollectConfig.retries`` (same noise draws), until one
-succeeds or the list is exhausted; the episode keeps the last attempt and, when retries
-are configured, records which one it was (``extra["attempt"]``, 0 = the expert's own
-config). The tracker is a one-step greedy controller on a knife edge in jumps and brisk
-walks, and which clips it loses changes with its gains: no single gain set beats the
-defaults, but together they track many more clips (the measurement is with
-``InverseDynamicsTracker.default_retries`` and in the README, "Retries"). It is the
-cheapest form of PHC's progressive primitives (more capacity for the sequences the first
-one fails): each attempt is a complete physical rollout, no force is ever added, and the
-collection speed counts the wall time of every attempt.
+An episode whose rollout fails is searched on (``Tracker.run``): with ``CollectConfig.rewind``
+the rollout backs up to a checkpoint before the failure and goes on with the next of the
+expert-config overrides in ``CollectConfig.retries``; without it, it starts over from frame 0
+with the next one. The tracker is a one-step greedy controller on a knife edge in jumps and
+brisk walks, and which clips it loses changes with its gains: no single gain set beats the
+defaults, but together, and taking turns within an episode, they track many more clips (the
+defaults are ``InverseDynamicsTracker.default_retries`` and ``.default_search``, measured in the
+README, "Retries and rewinds"). It is the cheapest form of PHC's progressive primitives (more
+capacity for the sequences the first one fails): every kept episode is one continuous
+physical rollout from the clip's first frame, no force is ever added, and the collection
+speed counts the wall time of every attempt.
 
 Each finished episode is written atomically to ``OUT/episodes/``; an interrupted
 collection resumes by skipping finished episodes, and the final consolidation
@@ -56,10 +56,20 @@ class CollectConfig:
     fail_distance: float = FAIL_DISTANCE
     #: expert-config overrides tried in order after a failed rollout (each over expert_config)
     retries: tuple[dict, ...] = ()
+    #: frames a failed rollout backs up before trying the next config (0: start over)
+    rewind: int = 0
+    #: rollouts per episode at most, the first included (0: one per config)
+    max_attempts: int = 0
+
+    def attempts(self, configs: int) -> int:
+        return self.max_attempts or configs
 
     def to_dict(self) -> dict:
         out = asdict(self)
         out["retries"] = [dict(r) for r in self.retries]  # as JSON reads it back
+        for key in ("rewind", "max_attempts"):  # collections made before they existed keep their manifests
+            if not out[key]:
+                del out[key]
         return out
 
 
@@ -87,60 +97,107 @@ class Tracker:
         ]
 
     def run(self, clip: MotionClip, episode_id: str, noisy: bool) -> tuple[Episode, float, float, float]:
-        """Roll out one episode, retrying failed attempts with ``cfg.retries``.
+        """Roll out one episode, searching over the expert configs after a failure.
+
+        Without ``cfg.rewind`` a failed attempt is rolled out again from frame 0 with the
+        next config. With it, the rollout backs up to a checkpoint ``rewind``..``2 rewind``
+        frames before the failure (a multiple of ``rewind``) and goes on from there with
+        the first config not yet started at that checkpoint; when every config has been
+        started there, it backs up ``rewind`` frames more. At most ``cfg.attempts()``
+        rollouts (the first included). The kept trajectory is one continuous physical
+        rollout: the state at a checkpoint is restored exactly (``HumanoidEnv.restore``),
+        the noise of frame k is the same draw in every attempt, and ``extra["schedule"]``
+        records which config drove which frames.
 
         Returns (episode, wall seconds of every attempt, simulated seconds of every
         attempt, max external force)."""
-        ref = Reference.from_clip(clip, self.env.model, self.kin)
-        wall = sim = force = 0.0
-        for attempt, expert in enumerate(self.experts):
-            ep, w, f = self._attempt(expert, attempt, ref, clip, episode_id, noisy)
-            wall, sim, force = wall + w, sim + ep.seconds, max(force, f)
-            if ep.success:
-                break
-        return ep, wall, sim, force
-
-    def _attempt(self, expert, attempt: int, ref: Reference, clip: MotionClip, episode_id: str, noisy: bool):
         env, cfg = self.env, self.cfg
-        rng = np.random.default_rng(_noise_seed(cfg, episode_id))
+        ref = Reference.from_clip(clip, env.model, self.kin)
+        n = ref.num_frames - 1
+        seed = _noise_seed(cfg, episode_id)
+        # drawn at once, the same numbers the per-step draws of earlier versions gave
+        noise = cfg.noise_std * np.random.default_rng(seed).standard_normal((n, 69)) if noisy else None
         t0 = time.perf_counter()
         states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
         body_pos, lowest, qpos = [env.body_positions()[0]], [env.lowest_point()[0]], [env.qpos[0].copy()]
-        actions, errors = [], []
-        success = True
-        for k in range(ref.num_frames - 1):
-            action = expert.act(ref, k, env.qpos[0], env.qvel[0])
-            executed = action + cfg.noise_std * rng.standard_normal(action.shape) if noisy else action
-            out = env.step(np.clip(executed, -np.pi, np.pi)[None])
-            actions.append(action)
-            pos = env.body_positions()[0]
-            err = float(np.linalg.norm(pos - ref.body_pos[k + 1], axis=-1).mean())
-            errors.append(err)
-            if out.unstable[0] or err > cfg.fail_distance:
-                success = False
+        snaps = [env.snapshot()[0]] if cfg.rewind else []
+        actions, errors, active = [], [], []
+        tried: dict[int, set[int]] = defaultdict(set)
+        schedule, expert, start, attempt, frames = [[0, 0]], 0, 0, 0, 0
+        tried[0].add(0)
+        success = False
+        while True:
+            failed = False
+            for k in range(start, n):
+                action = self.experts[expert].act(ref, k, env.qpos[0], env.qvel[0])
+                executed = action + noise[k] if noisy else action
+                out = env.step(np.clip(executed, -np.pi, np.pi)[None])
+                frames += 1
+                actions.append(action)
+                active.append(expert)
+                pos = env.body_positions()[0]
+                err = float(np.linalg.norm(pos - ref.body_pos[k + 1], axis=-1).mean())
+                errors.append(err)
+                if out.unstable[0] or err > cfg.fail_distance:
+                    failed = True
+                    break
+                states.append(out.states[0])
+                body_pos.append(pos)
+                lowest.append(env.lowest_point()[0])
+                qpos.append(env.qpos[0].copy())
+                if cfg.rewind:
+                    snaps.append(env.snapshot()[0])
+            if not failed:
+                success = True
                 break
-            states.append(out.states[0])
-            body_pos.append(pos)
-            lowest.append(env.lowest_point()[0])
-            qpos.append(env.qpos[0].copy())
+            nxt = self._next(len(errors) - 1, active, tried)
+            if nxt is None or attempt + 1 >= cfg.attempts(len(self.experts)):
+                break
+            start, expert = nxt
+            attempt += 1
+            tried[start].add(expert)
+            schedule = [s for s in schedule if s[0] < start] + [[start, expert]]
+            # keep the trajectory up to frame ``start``: its states, and the actions before it
+            del states[start + 1 :], body_pos[start + 1 :], lowest[start + 1 :], qpos[start + 1 :]
+            del actions[start:], errors[start:], active[start:], snaps[start + 1 :]
+            if start == 0:
+                env.set_state(ref.qpos[:1], ref.qvel[:1])
+            else:
+                env.restore(snaps[start][None])
         wall = time.perf_counter() - t0
         # rows pair each state with the clean action taken in it: the final state of a
         # successful episode has no action, the state a failing action led to is not kept
-        n = min(len(states), len(actions))
-        states_a = np.asarray(states[:n], dtype=np.float32)
-        actions_a = np.asarray(actions[:n], dtype=np.float32)
+        m = min(len(states), len(actions))
         ep = Episode(
             episode_id=episode_id, clip_id=clip.clip_id, split=clip.split, family=clip.family,
             captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noisy else 0.0,
             success=success, gmpjpe_mm=float(np.mean(errors) * 1000) if errors else 0.0,
             max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
-            states=states_a, actions=actions_a, body_pos=np.asarray(body_pos[:n], dtype=np.float32),
-            lowest=np.asarray(lowest[:n], dtype=np.float32), qpos=np.asarray(qpos[:n], dtype=np.float32),
-            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": _noise_seed(cfg, episode_id)},
+            states=np.asarray(states[:m], dtype=np.float32), actions=np.asarray(actions[:m], dtype=np.float32),
+            body_pos=np.asarray(body_pos[:m], dtype=np.float32),
+            lowest=np.asarray(lowest[:m], dtype=np.float32), qpos=np.asarray(qpos[:m], dtype=np.float32),
+            extra={"frames_tracked": len(errors), "clip_frames": clip.num_frames, "noise_seed": seed},
         )  # fmt: skip
         if cfg.retries:  # without retries, episodes stay byte-identical to those before retries existed
             ep.extra["attempt"] = attempt
-        return ep, wall, self.env.external_force()
+        if cfg.rewind:
+            ep.extra["schedule"] = schedule
+        return ep, wall, frames / clip.fps, self.env.external_force()
+
+    def _next(self, fail: int, active: list[int], tried: dict[int, set[int]]) -> tuple[int, int] | None:
+        """(checkpoint frame, config) to go on from after a failure at frame ``fail``."""
+        step = self.cfg.rewind
+        at = max(0, (fail - step) // step * step) if step else 0
+        while True:
+            # the config that drove the failed run from this checkpoint on counts as tried
+            if at < len(active):
+                tried[at].add(active[at])
+            untried = [e for e in range(len(self.experts)) if e not in tried[at]]
+            if untried:
+                return at, untried[0]
+            if at == 0:
+                return None
+            at = max(0, at - step)
 
 
 _WORKER: Tracker | None = None

@@ -43,11 +43,12 @@ def run_collect(
     motions: str | Path, out: str | Path, workers: int = 2, noisy: int = 2, noise_std: float = 0.01, seed: int = 0,
     expert: str = "id_tracker", expert_config: dict | None = None, limit: int | None = None, progress: bool = True,
     families: list[str] | None = None, per_family: int | None = None, split: str | None = None,
-    retries: list[dict] | None = None,
+    retries: list[dict] | None = None, rewind: int | None = None, max_attempts: int | None = None,
 ) -> dict:  # fmt: skip
-    """Collect (or resume) a dataset; ``retries`` None takes the expert's ``default_retries``."""
+    """Collect (or resume) a dataset. ``retries`` None takes the expert's ``default_retries``;
+    ``rewind`` / ``max_attempts`` None the expert's ``default_search`` (without retries: 0)."""
     from harness.data.episodes import load_dataset
-    from harness.expert.base import default_retries, load_expert
+    from harness.expert.base import default_retries, default_search, load_expert
     from harness.expert.collect import CollectConfig, collect, summarise
     from harness.motion.store import load_library, verify_library
     from harness.provenance import package_versions, provenance
@@ -57,10 +58,18 @@ def run_collect(
         raise ValueError(f"--noisy must be >= 0, got {noisy}")
     if noise_std < 0:
         raise ValueError(f"--noise-std must be >= 0, got {noise_std}")
+    for flag, value in (("--rewind", rewind), ("--max-attempts", max_attempts)):
+        if value is not None and value < 0:
+            raise ValueError(f"{flag} must be >= 0, got {value}")
     model = build_model()
     load_expert(expert, model, expert_config)  # fail early on a bad name or config
     if retries is None:
         retries = default_retries(expert)
+    # one config has nothing to search over: a collection without retries stays as before them
+    search = default_search(expert) if retries else {}
+    rewind = search.get("rewind", 0) if rewind is None else rewind
+    if max_attempts is None:  # restarting from frame 0 tries each config once, as before rewinds
+        max_attempts = search.get("max_attempts", 0) if rewind else 0
     for k, override in enumerate(retries):
         try:
             load_expert(expert, model, {**(expert_config or {}), **override})
@@ -77,6 +86,8 @@ def run_collect(
         expert=expert,
         expert_config=expert_config or {},
         retries=tuple(dict(r) for r in retries),
+        rewind=rewind,
+        max_attempts=max_attempts,
     )
     out = Path(out)
     extra = {

@@ -76,11 +76,18 @@ class InverseDynamicsTracker:
     """
 
     name = "id_tracker"
-    #: gain sets ``harness collect`` rolls a failed episode out again with, in order. Chosen
-    #: greedily on 12 train clips of each of the 12 hardest families (clean rollouts): the
-    #: defaults track 67.4 % of them, adding these in turn 79.9, 84.7, 87.5, 88.2 %; each
-    #: alone tracks 65.3, 59.7, 54.2, 55.6 % (README, "Retries")
-    default_retries = ({"mu": 0.7}, {"contact_weight": 0.0}, {"lead": 0.4}, {"contact_damping": 20.0})
+    #: gain sets ``harness collect`` goes on with after a failed rollout, in order. The first
+    #: four were picked greedily on 12 train clips of each of the 12 hardest families (clean
+    #: rollouts, restarting from frame 0): the defaults track 67.4 % of them, adding these in
+    #: turn 79.9, 84.7, 87.5, 88.2 %; the last four raised walk forward most on that sample
+    default_retries = (
+        {"mu": 0.7}, {"contact_weight": 0.0}, {"lead": 0.4}, {"contact_damping": 20.0},
+        {"contact_damping": 5.0}, {"contact_weight": 3.0}, {"joint_omega": 12.0}, {"leg_track_weight": 2.0},
+    )  # fmt: skip
+    #: and how: back up 30..60 frames (1-2 s, before a jump's take-off) rather than start
+    #: over, at most 48 rollouts per episode. On 12 train clips of each of the five hardest
+    #: families (README, "Retries and rewinds") this tracks 93 % against 72 % for starting over
+    default_search = {"rewind": 30, "max_attempts": 48}
 
     def __init__(
         self, model: mujoco.MjModel, config: TrackerConfig = TrackerConfig(), sim: SimConfig = SimConfig()

@@ -88,6 +88,7 @@ class HumanoidEnv:
         b = self._batch
         self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self._qfrc_applied, self._xfrc_applied = b.bind("qfrc_applied"), b.bind("xfrc_applied")
+        self._warmstart = b.bind("qacc_warmstart")
         self._qfrc_applied[...] = 0.0  # only actuators and contacts act on the body
         self._xfrc_applied[...] = 0.0
         # derived fields must be bound before the calls that fill them
@@ -136,6 +137,20 @@ class HumanoidEnv:
         self._detect_instability(np.arange(self.num_envs))
         self._states[:] = self._compute_states()
         return self._states.copy()
+
+    def snapshot(self) -> np.ndarray:
+        """(num_envs, 226) the state a later ``restore`` continues from exactly:
+        qpos (76), qvel (75) and the constraint solver's warm start (75), which
+        ``set_state`` alone resets (the solver's result can depend on it when it stops early)."""
+        return np.concatenate([self._qpos, self._qvel, self._warmstart], axis=1)
+
+    def restore(self, snapshot: np.ndarray) -> np.ndarray:
+        """Put every env back at a ``snapshot()``; stepping on from it gives bit for bit
+        what stepping on from the snapshot's moment gave. Returns the (num_envs, 358) states."""
+        snapshot = self._check_array("snapshot", snapshot, NQ + 2 * NV)
+        states = self.set_state(snapshot[:, :NQ], snapshot[:, NQ : NQ + NV])
+        self._warmstart[:] = snapshot[:, NQ + NV :]
+        return states
 
     def step(self, actions: np.ndarray) -> StepOutput:
         """Hold PD targets ``actions`` (num_envs, 69), radians, for one control step."""
