@@ -190,14 +190,14 @@ class Tracker:
         at = max(0, (fail - step) // step * step) if step else 0
         while True:
             # the config that drove the failed run from this checkpoint on counts as tried
-            if at < len(active):
-                tried[at].add(active[at])
+            # (at <= fail, and the failed run acted at every frame up to it)
+            tried[at].add(active[at])
             untried = [e for e in range(len(self.experts)) if e not in tried[at]]
             if untried:
                 return at, untried[0]
             if at == 0:
                 return None
-            at = max(0, at - step)
+            at -= step  # a multiple of step, so never below 0
 
 
 _WORKER: Tracker | None = None
