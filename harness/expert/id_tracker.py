@@ -58,6 +58,10 @@ class TrackerConfig:
     contact_weight: float = 5.0  # weight of "contact points do not accelerate" rows (0: off)
     contact_damping: float = 10.0  # 1/s: those rows ask for qacc = -damping * velocity
     feedforward: str = "forward"  # reference acceleration: "forward" or "central" differences
+    flight_sync: bool = True  # follow the reference's flights by the body's own ballistic clock
+    sync_window: int = 10  # frames around a reference flight in which that clock applies
+    sync_min_frames: int = 6  # shorter flights (a jog's 2, a hop's 5) are not synchronised
+    anchor_window: int = 48  # frames around such a flight in which the root follows the feet (0: off)
 
     def __post_init__(self):
         if self.feedforward not in ("forward", "central"):
@@ -120,6 +124,7 @@ class InverseDynamicsTracker:
         self._edges = np.stack([np.cos(angles), np.sin(angles)], -1)  # tangent-plane directions
         self._floor = 0  # geom 0 is the floor plane
         self._dq = np.zeros(self.nv)
+        self._ankles = np.array([sk.BODY_INDEX["L_Ankle"], sk.BODY_INDEX["R_Ankle"]]) + 1  # MuJoCo body ids
         self.last_info: dict = {}
 
     def act(self, ref: Reference, k: int, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
@@ -130,11 +135,6 @@ class InverseDynamicsTracker:
         mujoco.mj_forward(m, d)
         mujoco.mj_fullM(m, d, self._M)
         M, h = self._M, d.qfrc_bias.copy()
-
-        i = ref.frame(k)
-        mujoco.mj_differentiatePos(m, self._dq, 1.0, qpos, ref.qpos[i])
-        a_ref = ref.qacc_next[i] if cfg.feedforward == "forward" else ref.qacc[i]
-        a_des = a_ref + self._kp * self._dq + self._kd * (ref.qvel[i] - qvel)
 
         # floor contacts, grouped by body: one 6D Jacobian per touching body, and for
         # every contact point a friction pyramid (3 x edges) mapped to generalized forces
@@ -153,6 +153,14 @@ class InverseDynamicsTracker:
             points.append(con.pos.copy())
             bodies.append(int(m.geom_bodyid[other]))
         nc = len(points)
+        i = self._sync_frame(ref, k, nc) if cfg.flight_sync else ref.frame(k)
+        mujoco.mj_differentiatePos(m, self._dq, 1.0, qpos, ref.qpos[i])
+        if nc and cfg.anchor_window and self._near_flight(ref, k, cfg.anchor_window):
+            # around a jump, hold the root over the feet where they landed rather than
+            # where the reference's did: chasing the landing's offset drives the next take-off
+            self._dq[:2] -= d.xpos[self._ankles, :2].mean(0) - ref.body_pos[i, self._ankles - 1, :2].mean(0)
+        a_ref = ref.qacc_next[i] if cfg.feedforward == "forward" else ref.qacc[i]
+        a_des = a_ref + self._kp * self._dq + self._kd * (ref.qvel[i] - qvel)
         w_r = cfg.root_weight
         body_jac = {}
         for body in set(bodies):
@@ -208,8 +216,47 @@ class InverseDynamicsTracker:
         q_mid = qpos[7:] + qvel[6:] * lead + 0.5 * qacc[6:] * lead**2
         target = q_mid + (tau + self.kd_pd * v_mid) / self.kp_pd
         self.last_info = {
+            "frame": i,
             "contacts": nc,
             "saturated": int(np.count_nonzero(tau != tau_wanted)),
             "root_residual": float(np.linalg.norm(M[:6] @ qacc + h[:6] - gen_f[:6])),
         }
         return np.clip(target, -np.pi, np.pi)
+
+    def _sync_frame(self, ref: Reference, k: int, nc: int) -> int:
+        """The reference frame to track at step k, with flights synchronised.
+
+        A take-off a little short or long of the reference's shortens or stretches the
+        flight, and the clock-driven reference then asks for the wrong thing at the wrong
+        time: legs still tucked when the body lands early, and on the ground a root far
+        below its airborne target, which the tracker chases by jumping again (the bounce
+        that lost most double jumps). So near a reference flight (a, b):
+
+        - while the body is airborne, track the flight frame with the same time to landing
+          as the body's own ballistic arc (its CoM falling to the reference's landing CoM);
+        - while it is on the floor but the reference is airborne, hold the take-off frame
+          (a - 1: keep pushing) while its CoM still rises at half the reference's take-off
+          speed or more, the landing frame b once it does not (it has landed).
+        """
+        i = ref.frame(k)
+        for a, b in ref.flights:
+            if b - a < self.cfg.sync_min_frames or not a - self.cfg.sync_window <= k <= b + self.cfg.sync_window:
+                continue
+            mujoco.mj_subtreeVel(self.model, self.data)
+            vz = self.data.subtree_linvel[0, 2]
+            if nc == 0:
+                z = self.data.subtree_com[0, 2] - ref.com[ref.frame(b), 2]
+                g = -self.model.opt.gravity[2]
+                t_land = (vz + np.sqrt(max(vz * vz + 2 * g * z, 0.0))) / g
+                return ref.frame(int(np.clip(b - round(t_land / self.dt), a, b)))
+            if a <= k < b:
+                # still pushing off (rising fast) or already landed
+                v_takeoff = (ref.com[ref.frame(a), 2] - ref.com[ref.frame(a - 1), 2]) / self.dt
+                return ref.frame(a - 1 if vz > 0.5 * v_takeoff else b)
+            return i
+        return i
+
+    def _near_flight(self, ref: Reference, k: int, window: int) -> bool:
+        return any(
+            b - a >= self.cfg.sync_min_frames and a - window <= k <= b + window for a, b in ref.flights
+        )
