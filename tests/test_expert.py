@@ -74,6 +74,64 @@ def test_reference_forward_acceleration_integrates_the_velocities(model):
     np.testing.assert_allclose(ref.qvel[:-1] + ref.qacc_next[:-1] / 30.0, ref.qvel[1:], atol=1e-9)
 
 
+def test_reference_finds_a_jumps_flight_and_none_in_a_walk(model):
+    from harness.expert.reference import AIRBORNE_M, Reference
+    from harness.motion.kinematics import Kinematics
+
+    kin = Kinematics(model)
+    clip = _family_clip("jump_in_place")
+    ref = Reference.from_clip(clip, model, kin)
+    ((a, b),) = ref.flights
+    low = kin.lowest_point(*kin.forward(clip.root_pos, clip.local_rotations()))
+    assert b - a >= 6 and (low[a:b] > AIRBORNE_M).all() and low[a - 1] <= AIRBORNE_M and low[b] <= AIRBORNE_M
+    assert Reference.from_clip(_family_clip("walk_forward"), model, kin).flights == ()
+
+
+def test_flight_sync_keeps_the_references_clock_on_its_own_arc_and_holds_take_off_or_landing(model):
+    from harness.expert.base import load_expert
+    from harness.expert.reference import Reference
+
+    ref = Reference.from_clip(_family_clip("jump_in_place"), model)
+    expert = load_expert("id_tracker", model)
+    ((a, b),) = ref.flights
+    for k in range(a, b):  # airborne exactly on the reference's arc: the same time to landing
+        expert.act(ref, k, ref.qpos[k], ref.qvel[k])
+        assert expert.last_info["contacts"] == 0 and abs(expert.last_info["frame"] - k) <= 1, k
+    expert.act(ref, a + 1, ref.qpos[a - 1], ref.qvel[a - 1])  # late: still on the floor, pushing
+    assert expert.last_info["contacts"] > 0 and expert.last_info["frame"] == a - 1
+    expert.act(ref, b - 2, ref.qpos[b + 1], ref.qvel[b + 1])  # early: landed, coming down
+    assert expert.last_info["contacts"] > 0 and expert.last_info["frame"] == b
+    expert.act(ref, a - 20, ref.qpos[a - 20], ref.qvel[a - 20])  # far from the flight: the clock
+    assert expert.last_info["frame"] == a - 20
+
+
+def test_around_a_jump_the_root_is_held_over_the_feet_wherever_they_are(model):
+    from harness.expert.base import load_expert
+    from harness.expert.reference import Reference
+
+    ref = Reference.from_clip(_family_clip("jump_in_place"), model)
+    ((a, _),) = ref.flights
+    k = a - 12  # standing, crouching for the take-off
+    here = ref.qpos[k].copy()
+    here[2] -= 0.002  # feet 2 mm into the floor: in contact
+    moved = here.copy()
+    moved[:2] += [0.05, -0.03]  # the whole body 6 cm off the reference, feet included
+    for window, invariant in ((48, True), (0, False)):
+        expert = load_expert("id_tracker", model, {"anchor_window": window})
+        here_act, there_act = (expert.act(ref, k, q, ref.qvel[k]) for q in (here, moved))
+        assert expert.last_info["contacts"] > 0
+        assert np.allclose(here_act, there_act, atol=1e-6) == invariant, window
+
+
+def test_clips_without_a_long_flight_are_tracked_as_without_flight_sync():
+    clip = _family_clip("jog")  # 2-frame flights
+    off = {"flight_sync": False, "anchor_window": 0}
+    on, *_ = Tracker(CollectConfig()).run(clip, "j_0", noisy=False)
+    without, *_ = Tracker(CollectConfig(expert_config=off)).run(clip, "j_0", noisy=False)
+    np.testing.assert_array_equal(on.actions, without.actions)
+    np.testing.assert_array_equal(on.states, without.states)
+
+
 def test_unknown_feedforward_is_refused(model):
     from harness.expert.base import load_expert
 

@@ -158,7 +158,7 @@ class InverseDynamicsTracker:
         if nc and cfg.anchor_window and self._near_flight(ref, k, cfg.anchor_window):
             # around a jump, hold the root over the feet where they landed rather than
             # where the reference's did: chasing the landing's offset drives the next take-off
-            self._dq[:2] -= d.xpos[self._ankles, :2].mean(0) - ref.body_pos[i, self._ankles - 1, :2].mean(0)
+            self._dq[:2] += d.xpos[self._ankles, :2].mean(0) - ref.body_pos[i, self._ankles - 1, :2].mean(0)
         a_ref = ref.qacc_next[i] if cfg.feedforward == "forward" else ref.qacc[i]
         a_des = a_ref + self._kp * self._dq + self._kd * (ref.qvel[i] - qvel)
         w_r = cfg.root_weight
