@@ -317,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="KEY=VALUE[,KEY=VALUE]",
         help="expert config override to roll a failed episode out again with (repeatable, tried in "
-        "order); replaces the expert's default retries (id_tracker: four gain sets, see README)",
+        "order); replaces the expert's default retries (id_tracker: eight gain sets, see README)",
     )
     col.add_argument("--no-retries", action="store_true", help="one attempt per episode")
     col.add_argument(

@@ -7,7 +7,12 @@ At every 30 Hz control step, for the current simulator state (q, v):
    feed-forward a_ref is the *forward* difference (v_ref[k+1] - v_ref[k]) / dt: the
    acceleration that carries the reference over the coming control interval. The
    central difference lags it by half a frame, which on the default library cost
-   the tracker most hops, jogs and fast walks (``feedforward = "central"`` keeps it);
+   the tracker most hops, jogs and fast walks (``feedforward = "central"`` keeps it).
+   Around a jump (a reference flight of ``sync_min_frames`` or more) the reference
+   frame follows the body's own ballistic clock rather than the wall clock, and the
+   root is held over the feet where they stand rather than where the reference's do
+   (``_sync_frame``, ``anchor_window``): a take-off a little off the reference's
+   otherwise makes the tracker chase a still-airborne reference after landing;
 2. contact forces at the current floor contacts in linearised friction cones
    (a pyramid of ``cone_edges`` edges, friction ``mu``): f = D beta, beta >= 0;
 3. one bounded least-squares problem over x = (qacc, beta)
@@ -240,7 +245,10 @@ class InverseDynamicsTracker:
         """
         i = ref.frame(k)
         for a, b in ref.flights:
-            if b - a < self.cfg.sync_min_frames or not a - self.cfg.sync_window <= k <= b + self.cfg.sync_window:
+            if (
+                b - a < self.cfg.sync_min_frames
+                or not a - self.cfg.sync_window <= k <= b + self.cfg.sync_window
+            ):
                 continue
             mujoco.mj_subtreeVel(self.model, self.data)
             vz = self.data.subtree_linvel[0, 2]

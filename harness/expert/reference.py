@@ -10,7 +10,6 @@ import numpy as np
 from harness.motion.clip import MotionClip
 from harness.motion.kinematics import Kinematics
 
-
 #: a reference frame whose lowest point is above this (m) is in flight
 AIRBORNE_M = 0.01
 
@@ -49,7 +48,9 @@ class Reference:
         airborne = kin.lowest_point(pos, mats) > AIRBORNE_M
         edges = np.flatnonzero(np.diff(airborne.astype(np.int8)))
         starts = [int(e) + 1 for e in edges if not airborne[e]]
-        flights = tuple((a, next((int(e) + 1 for e in edges if e + 1 > a and airborne[e]), len(pos))) for a in starts)
+        flights = tuple(
+            (a, next((int(e) + 1 for e in edges if e + 1 > a and airborne[e]), len(pos))) for a in starts
+        )
         return cls(clip, qpos, qvel, qacc, qacc_next, pos, kin.center_of_mass(pos, mats), flights)
 
     @property
