@@ -123,8 +123,12 @@ def test_around_a_jump_the_root_is_held_over_the_feet_wherever_they_are(model):
         assert np.allclose(here_act, there_act, atol=1e-6) == invariant, window
 
 
-def test_clips_without_a_long_flight_are_tracked_as_without_flight_sync():
-    clip = _family_clip("jog")  # 2-frame flights
+def test_clips_without_a_long_flight_are_tracked_as_without_flight_sync(model):
+    from harness.expert.reference import Reference
+
+    clip = _family_clip("jog")
+    flights = Reference.from_clip(clip, model).flights
+    assert flights and max(b - a for a, b in flights) < 6  # a jog's short flights
     off = {"flight_sync": False, "anchor_window": 0}
     on, *_ = Tracker(CollectConfig()).run(clip, "j_0", noisy=False)
     without, *_ = Tracker(CollectConfig(expert_config=off)).run(clip, "j_0", noisy=False)
