@@ -160,7 +160,7 @@ class InverseDynamicsTracker:
         nc = len(points)
         i = self._sync_frame(ref, k, nc) if cfg.flight_sync else ref.frame(k)
         mujoco.mj_differentiatePos(m, self._dq, 1.0, qpos, ref.qpos[i])
-        if nc and cfg.anchor_window and self._near_flight(ref, k, cfg.anchor_window):
+        if nc and cfg.anchor_window and self._jump_near(ref, k, cfg.anchor_window) is not None:
             # around a jump, hold the root over the feet where they landed rather than
             # where the reference's did: chasing the landing's offset drives the next take-off
             self._dq[:2] += d.xpos[self._ankles, :2].mean(0) - ref.body_pos[i, self._ankles - 1, :2].mean(0)
@@ -243,28 +243,31 @@ class InverseDynamicsTracker:
           (a - 1: keep pushing) while its CoM still rises at half the reference's take-off
           speed or more, the landing frame b once it does not (it has landed).
         """
-        i = ref.frame(k)
-        for a, b in ref.flights:
-            if (
-                b - a < self.cfg.sync_min_frames
-                or not a - self.cfg.sync_window <= k <= b + self.cfg.sync_window
-            ):
-                continue
-            mujoco.mj_subtreeVel(self.model, self.data)
-            vz = self.data.subtree_linvel[0, 2]
-            if nc == 0:
-                z = self.data.subtree_com[0, 2] - ref.com[ref.frame(b), 2]
-                g = -self.model.opt.gravity[2]
-                t_land = (vz + np.sqrt(max(vz * vz + 2 * g * z, 0.0))) / g
-                return ref.frame(int(np.clip(b - round(t_land / self.dt), a, b)))
-            if a <= k < b:
-                # still pushing off (rising fast) or already landed
-                v_takeoff = (ref.com[ref.frame(a), 2] - ref.com[ref.frame(a - 1), 2]) / self.dt
-                return ref.frame(a - 1 if vz > 0.5 * v_takeoff else b)
-            return i
-        return i
+        flight = self._jump_near(ref, k, self.cfg.sync_window)
+        if flight is None:
+            return ref.frame(k)
+        a, b = flight
+        if nc and not a <= k < b:  # on the floor, and so is the reference
+            return ref.frame(k)
+        mujoco.mj_subtreeVel(self.model, self.data)
+        vz = self.data.subtree_linvel[0, 2]
+        if nc == 0:
+            z = self.data.subtree_com[0, 2] - ref.com[ref.frame(b), 2]
+            g = -self.model.opt.gravity[2]
+            t_land = (vz + np.sqrt(max(vz * vz + 2 * g * z, 0.0))) / g
+            return ref.frame(int(np.clip(b - round(t_land / self.dt), a, b)))
+        # still pushing off (rising fast) or already landed
+        v_takeoff = (ref.com[ref.frame(a), 2] - ref.com[ref.frame(a - 1), 2]) / self.dt
+        return ref.frame(a - 1 if vz > 0.5 * v_takeoff else b)
 
-    def _near_flight(self, ref: Reference, k: int, window: int) -> bool:
-        return any(
-            b - a >= self.cfg.sync_min_frames and a - window <= k <= b + window for a, b in ref.flights
+    def _jump_near(self, ref: Reference, k: int, window: int) -> tuple[int, int] | None:
+        """The first reference flight of ``sync_min_frames`` or more within ``window``
+        frames of step k, as (first airborne frame, first frame back on the floor)."""
+        return next(
+            (
+                (a, b)
+                for a, b in ref.flights
+                if b - a >= self.cfg.sync_min_frames and a - window <= k <= b + window
+            ),
+            None,
         )
