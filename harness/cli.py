@@ -105,7 +105,9 @@ def _collect(args: argparse.Namespace) -> int:
         expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
         families=args.families.split(",") if args.families else None, per_family=args.per_family, split=args.split,
         retries=[] if args.no_retries else [_parse_sets(r.split(",")) for r in args.retry] if args.retry else None,
-        rewind=args.rewind, max_attempts=args.max_attempts,
+        rewind=args.rewind, max_attempts=args.max_attempts, dagger=args.dagger, dagger_checkpoint=args.dagger_ckpt,
+        dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
+        dagger_max_attempts=args.dagger_attempts,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
@@ -349,6 +351,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="only N clips of each family, spread evenly over it in library order",
     )
     col.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
+    col.add_argument(
+        "--dagger",
+        type=int,
+        default=0,
+        metavar="D",
+        help="DAgger episodes per train clip (default 0): the policy of --dagger-ckpt drives segments of "
+        "the rollout, the expert's action is recorded at every frame (see README, DAgger data)",
+    )
+    col.add_argument(
+        "--dagger-ckpt", metavar="PATH", help="checkpoint of the policy that drives DAgger episodes"
+    )
+    col.add_argument("--dagger-method", default="mind", help="method of --dagger-ckpt (default mind)")
+    col.add_argument(
+        "--dagger-share",
+        type=float,
+        default=0.25,
+        metavar="P",
+        help="probability that the policy drives a segment (default 0.25)",
+    )
+    col.add_argument(
+        "--dagger-segment", type=int, default=8, metavar="FRAMES", help="frames per segment (default 8)"
+    )
+    col.add_argument(
+        "--dagger-attempts",
+        type=int,
+        default=4,
+        metavar="N",
+        help="rollouts per DAgger episode at most (default 4)",
+    )
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)
 

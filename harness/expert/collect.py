@@ -60,6 +60,17 @@ class CollectConfig:
     rewind: int = 0
     #: rollouts per episode at most, the first included (0: one per config)
     max_attempts: int = 0
+    #: DAgger episodes per train clip (``harness.expert.dagger``): a trained policy drives
+    #: segments of the rollout, the expert's action is recorded at every frame
+    dagger: int = 0
+    dagger_method: str = "mind"
+    dagger_checkpoint: str = ""
+    dagger_checkpoint_hash: str = ""
+    dagger_share: float = 0.25  # probability that the policy drives a segment
+    dagger_segment: int = 8  # frames per segment (two MIND chunks)
+    #: rollouts per DAgger episode at most: the search re-draws the policy's segments too, and
+    #: an unbounded one spends most of the collection on states the expert cannot save
+    dagger_max_attempts: int = 4
 
     def attempts(self, configs: int) -> int:
         return self.max_attempts or configs
@@ -70,11 +81,19 @@ class CollectConfig:
         for key in ("rewind", "max_attempts"):  # collections made before they existed keep their manifests
             if not out[key]:
                 del out[key]
+        if not self.dagger:
+            for key in [k for k in out if k.startswith("dagger")]:
+                del out[key]
         return out
 
 
-def episode_ids(clip_id: str, cfg: CollectConfig) -> list[str]:
-    return [f"{clip_id}_{k}" for k in range(cfg.noisy + 1)]
+def episode_plan(clip: MotionClip, cfg: CollectConfig) -> list[tuple[str, bool, bool]]:
+    """(episode id, noisy, dagger) of every episode of ``clip``: ``<clip>_0`` clean,
+    ``<clip>_1..K`` noisy, and for a train clip ``<clip>_d1..D`` DAgger episodes."""
+    plan = [(f"{clip.clip_id}_{k}", k > 0, False) for k in range(cfg.noisy + 1)]
+    if clip.split == "train":
+        plan += [(f"{clip.clip_id}_d{j}", True, True) for j in range(1, cfg.dagger + 1)]
+    return plan
 
 
 def _noise_seed(cfg: CollectConfig, episode_id: str) -> int:
@@ -95,8 +114,17 @@ class Tracker:
             load_expert(cfg.expert, self.env.model, {**cfg.expert_config, **override})
             for override in ({}, *cfg.retries)
         ]
+        self.driver = None
+        if cfg.dagger:
+            from harness.expert.dagger import PolicyDriver
 
-    def run(self, clip: MotionClip, episode_id: str, noisy: bool) -> tuple[Episode, float, float, float]:
+            self.driver = PolicyDriver(
+                cfg.dagger_method, cfg.dagger_checkpoint, cfg.dagger_share, cfg.dagger_segment
+            )
+
+    def run(
+        self, clip: MotionClip, episode_id: str, noisy: bool, dagger: bool = False
+    ) -> tuple[Episode, float, float, float]:
         """Roll out one episode, searching over the expert configs after a failure.
 
         Without ``cfg.rewind`` a failed attempt is rolled out again from frame 0 with the
@@ -107,7 +135,8 @@ class Tracker:
         rollouts (the first included). The kept trajectory is one continuous physical
         rollout: the state at a checkpoint is restored exactly (``HumanoidEnv.restore``),
         the noise of frame k is the same draw in every attempt, and ``extra["schedule"]``
-        records which config drove which frames.
+        records which config drove which frames. A ``dagger`` episode has no noise: the
+        policy of ``cfg.dagger_checkpoint`` drives some segments instead (``PolicyDriver``).
 
         Returns (episode, wall seconds of every attempt, simulated seconds of every
         attempt, max external force)."""
@@ -116,9 +145,18 @@ class Tracker:
         n = ref.num_frames - 1
         seed = _noise_seed(cfg, episode_id)
         # drawn at once, the same numbers the per-step draws of earlier versions gave
-        noise = cfg.noise_std * np.random.default_rng(seed).standard_normal((n, 69)) if noisy else None
+        noise = (
+            cfg.noise_std * np.random.default_rng(seed).standard_normal((n, 69))
+            if noisy and not dagger
+            else None
+        )
+        driver = self.driver if dagger else None
+        if dagger and driver is None:
+            raise ValueError(f"{episode_id}: a DAgger episode needs CollectConfig.dagger_checkpoint")
         t0 = time.perf_counter()
         states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
+        if driver is not None:
+            driver.begin(list(clip.captions), states[0], seed, n)
         body_pos, lowest, qpos = [env.body_positions()[0]], [env.lowest_point()[0]], [env.qpos[0].copy()]
         snaps = [env.snapshot()[0]] if cfg.rewind else []
         actions, errors, active = [], [], []
@@ -130,7 +168,10 @@ class Tracker:
             failed = False
             for k in range(start, n):
                 action = self.experts[expert].act(ref, k, env.qpos[0], env.qvel[0])
-                executed = action + noise[k] if noisy else action
+                executed = action + noise[k] if noise is not None else action
+                if driver is not None:
+                    own = driver.action(k, states)
+                    executed = own if own is not None else executed
                 out = env.step(np.clip(executed, -np.pi, np.pi)[None])
                 frames += 1
                 actions.append(action)
@@ -151,7 +192,8 @@ class Tracker:
                 success = True
                 break
             nxt = self._next(len(errors) - 1, active, tried)
-            if nxt is None or attempt + 1 >= cfg.attempts(len(self.experts)):
+            limit = cfg.attempts(len(self.experts))
+            if nxt is None or attempt + 1 >= (min(limit, cfg.dagger_max_attempts) if dagger else limit):
                 break
             start, expert = nxt
             attempt += 1
@@ -164,13 +206,15 @@ class Tracker:
                 env.set_state(ref.qpos[:1], ref.qvel[:1])
             else:
                 env.restore(snaps[start][None])
+            if driver is not None:
+                driver.reset()
         wall = time.perf_counter() - t0
         # rows pair each state with the clean action taken in it: the final state of a
         # successful episode has no action, the state a failing action led to is not kept
         m = min(len(states), len(actions))
         ep = Episode(
             episode_id=episode_id, clip_id=clip.clip_id, split=clip.split, family=clip.family,
-            captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noisy else 0.0,
+            captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noise is not None else 0.0,
             success=success, gmpjpe_mm=float(np.mean(errors) * 1000) if errors else 0.0,
             max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
             states=np.asarray(states[:m], dtype=np.float32), actions=np.asarray(actions[:m], dtype=np.float32),
@@ -182,6 +226,8 @@ class Tracker:
             ep.extra["attempt"] = attempt
         if cfg.rewind:
             ep.extra["schedule"] = schedule
+        if driver is not None:
+            ep.extra["dagger"] = {"policy_frames": driver.frames_driven(len(errors))}
         return ep, wall, frames / clip.fps, self.env.external_force()
 
     def _next(self, fail: int, active: list[int], tried: dict[int, set[int]]) -> tuple[int, int] | None:
@@ -212,8 +258,8 @@ def _track_clip(args) -> list[dict]:
     out_dir, clip, todo = args
     assert _WORKER is not None
     results = []
-    for episode_id, noisy in todo:
-        ep, wall, sim, force = _WORKER.run(clip, episode_id, noisy)
+    for episode_id, noisy, dagger in todo:
+        ep, wall, sim, force = _WORKER.run(clip, episode_id, noisy, dagger)
         write_episode(out_dir, ep)
         results.append(
             {
@@ -242,9 +288,9 @@ def collect(
     done = done_episodes(out_dir)
     order, jobs = [], []
     for clip in clips:
-        ids = episode_ids(clip.clip_id, cfg)
-        order += ids
-        todo = [(eid, k > 0) for k, eid in enumerate(ids) if eid not in done]
+        plan = episode_plan(clip, cfg)
+        order += [eid for eid, _, _ in plan]
+        todo = [p for p in plan if p[0] not in done]
         if todo:
             jobs.append((out_dir, clip, todo))
     n_todo = sum(len(j[2]) for j in jobs)
@@ -284,7 +330,11 @@ def collect(
 
 def summarise(data, run: dict, seconds: float, workers: int) -> dict:
     """The figures of ``harness collect``'s summary.json, from the finalized dataset."""
-    table = data.episodes
+    everything = data.episodes
+    # DAgger episodes are policy-driven training data, not the expert's: they get figures of
+    # their own, and the expert's figures (the bars of Phys-GT) are over the others
+    is_dagger = everything["extra"].map(lambda e: "dagger" in json.loads(e))
+    table, dagger = everything[~is_dagger], everything[is_dagger]
     clean = table[~table["noisy"]]
     by_family = defaultdict(dict)
     for fam, grp in table.groupby("family"):
@@ -318,8 +368,25 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
         if wall > 0
         else None,
         "new_episodes_this_run": run["new_episodes"],
+        **(_dagger_figures(dagger) if len(dagger) else {}),
         "max_external_force": run["max_external_force"],
         "wall_seconds": round(seconds, 1),
         "workers": workers,
         "data_hash": data.data_hash,
+    }
+
+
+def _dagger_figures(dagger) -> dict:
+    driven = dagger["extra"].map(lambda e: json.loads(e)["dagger"]["policy_frames"])
+    ok = dagger[dagger["success"]]
+    return {
+        "dagger_episodes": int(len(dagger)),
+        "dagger_success_rate": round(float(dagger["success"].mean()), 4),
+        "dagger_success_rate_by_family": {
+            fam: round(float(g["success"].mean()), 4) for fam, g in sorted(dagger.groupby("family"))
+        },
+        # share of the kept episodes' frames the policy drove
+        "dagger_policy_frame_share": round(
+            float(driven[dagger["success"]].sum() / max(ok["frames"].sum(), 1)), 4
+        ),
     }
