@@ -105,7 +105,7 @@ def _collect(args: argparse.Namespace) -> int:
         expert=args.expert, expert_config=_parse_sets(args.set), limit=args.clips, progress=not args.quiet,
         families=args.families.split(",") if args.families else None, per_family=args.per_family, split=args.split,
         retries=[] if args.no_retries else [_parse_sets(r.split(",")) for r in args.retry] if args.retry else None,
-        rewind=args.rewind, max_attempts=args.max_attempts, dagger=args.dagger, dagger_checkpoint=args.dagger_ckpt,
+        rewind=args.rewind, max_attempts=args.max_attempts, dagger_checkpoints=args.dagger_ckpt,
         dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
         dagger_max_attempts=args.dagger_attempts,
     )  # fmt: skip
@@ -352,15 +352,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     col.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
     col.add_argument(
-        "--dagger",
-        type=int,
-        default=0,
-        metavar="D",
-        help="DAgger episodes per train clip (default 0): the policy of --dagger-ckpt drives segments of "
-        "the rollout, the expert's action is recorded at every frame (see README, DAgger data)",
-    )
-    col.add_argument(
-        "--dagger-ckpt", metavar="PATH", help="checkpoint of the policy that drives DAgger episodes"
+        "--dagger-ckpt",
+        action="append",
+        metavar="PATH",
+        help="DAgger round (repeatable, in order): one more episode per train clip, <clip>_d<j>, in which "
+        "the policy of the j-th checkpoint drives segments of the rollout and the expert's action is "
+        "recorded at every frame (README, DAgger data)",
     )
     col.add_argument("--dagger-method", default="mind", help="method of --dagger-ckpt (default mind)")
     col.add_argument(

@@ -60,12 +60,12 @@ class CollectConfig:
     rewind: int = 0
     #: rollouts per episode at most, the first included (0: one per config)
     max_attempts: int = 0
-    #: DAgger episodes per train clip (``harness.expert.dagger``): a trained policy drives
-    #: segments of the rollout, the expert's action is recorded at every frame
-    dagger: int = 0
+    #: DAgger rounds (``harness.expert.dagger``): per train clip, episode ``<clip>_d<j>`` is
+    #: driven in segments by the policy of checkpoint j (1-based), the expert's action is
+    #: recorded at every frame; the hashes name the job an episode belongs to
+    dagger_checkpoints: tuple[str, ...] = ()
+    dagger_checkpoint_hashes: tuple[str, ...] = ()
     dagger_method: str = "mind"
-    dagger_checkpoint: str = ""
-    dagger_checkpoint_hash: str = ""
     dagger_share: float = 0.25  # probability that the policy drives a segment
     dagger_segment: int = 8  # frames per segment (two MIND chunks)
     #: rollouts per DAgger episode at most: the search re-draws the policy's segments too, and
@@ -81,7 +81,10 @@ class CollectConfig:
         for key in ("rewind", "max_attempts"):  # collections made before they existed keep their manifests
             if not out[key]:
                 del out[key]
-        if not self.dagger:
+        if self.dagger_checkpoints:
+            for key in ("dagger_checkpoints", "dagger_checkpoint_hashes"):
+                out[key] = list(out[key])  # as JSON reads it back
+        else:
             for key in [k for k in out if k.startswith("dagger")]:
                 del out[key]
         return out
@@ -89,11 +92,17 @@ class CollectConfig:
 
 def episode_plan(clip: MotionClip, cfg: CollectConfig) -> list[tuple[str, bool, bool]]:
     """(episode id, noisy, dagger) of every episode of ``clip``: ``<clip>_0`` clean,
-    ``<clip>_1..K`` noisy, and for a train clip ``<clip>_d1..D`` DAgger episodes."""
+    ``<clip>_1..K`` noisy, and for a train clip ``<clip>_d1..D`` DAgger episodes, one per
+    checkpoint in ``cfg.dagger_checkpoints``."""
     plan = [(f"{clip.clip_id}_{k}", k > 0, False) for k in range(cfg.noisy + 1)]
     if clip.split == "train":
-        plan += [(f"{clip.clip_id}_d{j}", True, True) for j in range(1, cfg.dagger + 1)]
+        plan += [(f"{clip.clip_id}_d{j}", True, True) for j in range(1, len(cfg.dagger_checkpoints) + 1)]
     return plan
+
+
+def dagger_round(episode_id: str) -> int:
+    """The 1-based DAgger round (checkpoint index) of episode ``<clip>_d<j>``."""
+    return int(episode_id.rsplit("_d", 1)[1])
 
 
 def _noise_seed(cfg: CollectConfig, episode_id: str) -> int:
@@ -114,13 +123,12 @@ class Tracker:
             load_expert(cfg.expert, self.env.model, {**cfg.expert_config, **override})
             for override in ({}, *cfg.retries)
         ]
-        self.driver = None
-        if cfg.dagger:
-            from harness.expert.dagger import PolicyDriver
+        from harness.expert.dagger import PolicyDriver
 
-            self.driver = PolicyDriver(
-                cfg.dagger_method, cfg.dagger_checkpoint, cfg.dagger_share, cfg.dagger_segment
-            )
+        self.drivers = [
+            PolicyDriver(cfg.dagger_method, ckpt, cfg.dagger_share, cfg.dagger_segment)
+            for ckpt in cfg.dagger_checkpoints
+        ]
 
     def run(
         self, clip: MotionClip, episode_id: str, noisy: bool, dagger: bool = False
@@ -135,8 +143,9 @@ class Tracker:
         rollouts (the first included). The kept trajectory is one continuous physical
         rollout: the state at a checkpoint is restored exactly (``HumanoidEnv.restore``),
         the noise of frame k is the same draw in every attempt, and ``extra["schedule"]``
-        records which config drove which frames. A ``dagger`` episode has no noise: the
-        policy of ``cfg.dagger_checkpoint`` drives some segments instead (``PolicyDriver``).
+        records which config drove which frames. A ``dagger`` episode ``<clip>_d<j>`` has no
+        noise: the policy of ``cfg.dagger_checkpoints[j - 1]`` drives some segments instead
+        (``PolicyDriver``).
 
         Returns (episode, wall seconds of every attempt, simulated seconds of every
         attempt, max external force)."""
@@ -150,9 +159,12 @@ class Tracker:
             if noisy and not dagger
             else None
         )
-        driver = self.driver if dagger else None
-        if dagger and driver is None:
-            raise ValueError(f"{episode_id}: a DAgger episode needs CollectConfig.dagger_checkpoint")
+        driver = None
+        if dagger:
+            j = dagger_round(episode_id)
+            if not 1 <= j <= len(self.drivers):
+                raise ValueError(f"{episode_id}: no DAgger checkpoint {j} (CollectConfig.dagger_checkpoints)")
+            driver = self.drivers[j - 1]
         t0 = time.perf_counter()
         states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
         if driver is not None:
@@ -382,6 +394,10 @@ def _dagger_figures(dagger) -> dict:
     return {
         "dagger_episodes": int(len(dagger)),
         "dagger_success_rate": round(float(dagger["success"].mean()), 4),
+        "dagger_success_rate_by_round": {
+            int(j): round(float(g["success"].mean()), 4)
+            for j, g in dagger.groupby(dagger["episode_id"].map(dagger_round))
+        },
         "dagger_success_rate_by_family": {
             fam: round(float(g["success"].mean()), 4) for fam, g in sorted(dagger.groupby("family"))
         },

@@ -44,7 +44,7 @@ def run_collect(
     expert: str = "id_tracker", expert_config: dict | None = None, limit: int | None = None, progress: bool = True,
     families: list[str] | None = None, per_family: int | None = None, split: str | None = None,
     retries: list[dict] | None = None, rewind: int | None = None, max_attempts: int | None = None,
-    dagger: int = 0, dagger_checkpoint: str | Path | None = None, dagger_method: str = "mind",
+    dagger_checkpoints: list[str | Path] | None = None, dagger_method: str = "mind",
     dagger_share: float = 0.25, dagger_segment: int = 8, dagger_max_attempts: int = 4,
 ) -> dict:  # fmt: skip
     """Collect (or resume) a dataset. ``retries`` None takes the expert's ``default_retries``;
@@ -64,7 +64,7 @@ def run_collect(
         if value is not None and value < 0:
             raise ValueError(f"{flag} must be >= 0, got {value}")
     dagger_fields = _check_dagger(
-        dagger, dagger_checkpoint, dagger_method, dagger_share, dagger_segment, dagger_max_attempts
+        dagger_checkpoints or [], dagger_method, dagger_share, dagger_segment, dagger_max_attempts
     )
     model = build_model()
     load_expert(expert, model, expert_config)  # fail early on a bad name or config
@@ -139,15 +139,11 @@ def run_collect(
     return summary
 
 
-def _check_dagger(dagger: int, checkpoint, method: str, share: float, segment: int, attempts: int) -> dict:
-    """The CollectConfig fields of DAgger episodes, after loading the policy once here, so
+def _check_dagger(checkpoints: list, method: str, share: float, segment: int, attempts: int) -> dict:
+    """The CollectConfig fields of DAgger episodes, after loading each policy once here, so
     that a bad checkpoint fails before any worker starts."""
-    if dagger < 0:
-        raise ValueError(f"--dagger must be >= 0, got {dagger}")
-    if not dagger:
+    if not checkpoints:
         return {}
-    if not checkpoint:
-        raise ValueError("--dagger needs --dagger-ckpt: the checkpoint of the policy that drives")
     if not 0 < share <= 1:
         raise ValueError(f"--dagger-share must be in (0, 1], got {share}")
     if segment < 1:
@@ -157,12 +153,12 @@ def _check_dagger(dagger: int, checkpoint, method: str, share: float, segment: i
     from harness.expert.dagger import checkpoint_hash
     from harness.methods import load_method
 
-    load_method(method).load(checkpoint)
+    for ckpt in checkpoints:
+        load_method(method).load(ckpt)
     return {
-        "dagger": dagger,
+        "dagger_checkpoints": tuple(str(Path(c).resolve()) for c in checkpoints),
+        "dagger_checkpoint_hashes": tuple(checkpoint_hash(c) for c in checkpoints),
         "dagger_method": method,
-        "dagger_checkpoint": str(Path(checkpoint).resolve()),
-        "dagger_checkpoint_hash": checkpoint_hash(checkpoint),
         "dagger_share": float(share),
         "dagger_segment": int(segment),
         "dagger_max_attempts": int(attempts),
