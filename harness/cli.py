@@ -107,7 +107,7 @@ def _collect(args: argparse.Namespace) -> int:
         retries=[] if args.no_retries else [_parse_sets(r.split(",")) for r in args.retry] if args.retry else None,
         rewind=args.rewind, max_attempts=args.max_attempts, dagger_checkpoints=args.dagger_ckpt,
         dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
-        dagger_max_attempts=args.dagger_attempts,
+        dagger_max_attempts=args.dagger_attempts, base=args.base,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
@@ -358,6 +358,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="DAgger round (repeatable, in order): one more episode per train clip, <clip>_d<j>, in which "
         "the policy of the j-th checkpoint drives segments of the rollout and the expert's action is "
         "recorded at every frame (README, DAgger data)",
+    )
+    col.add_argument(
+        "--base",
+        metavar="DIR",
+        help="a finished collection of the same job with fewer DAgger rounds (e.g. the one without "
+        "--dagger-ckpt): its episodes are hard-linked into --out, only the new rounds are collected",
     )
     col.add_argument("--dagger-method", default="mind", help="method of --dagger-ckpt (default mind)")
     col.add_argument(

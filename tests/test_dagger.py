@@ -104,3 +104,42 @@ def test_collect_dagger_bad_input(tiny_library, policy_ckpt, tmp_path, capsys, e
         main(["collect", "--motions", str(tiny_library), "--out", str(tmp_path / "d"), "--quiet", *extra])
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_dagger_round_on_a_base_collects_only_its_own_episodes(tiny_library, policy_ckpt, tmp_path, capsys):  # noqa: F811
+    common = ["--motions", str(tiny_library), "--clips", "6", "--noisy", "0", "--workers", "1", "--quiet"]
+    dagger = ["--dagger-ckpt", str(policy_ckpt)]
+    base, r1, fresh = tmp_path / "base", tmp_path / "r1", tmp_path / "fresh"
+    assert main(["collect", *common, "--out", str(base)]) == 0
+    assert main(["collect", *common, "--out", str(r1), "--base", str(base), *dagger]) == 0
+    linked = sorted((base / "episodes").glob("*.npz"))
+    for path in linked:
+        assert (r1 / "episodes" / path.name).stat().st_ino == path.stat().st_ino
+    summary = json.loads((r1 / "summary.json").read_text())
+    assert summary["base_episodes_linked"] == len(linked) == 6 and summary["dagger_episodes"] > 0
+    manifest = json.loads((r1 / "manifest.json").read_text())
+    assert manifest["base"]["data_hash"] == load_dataset(base).data_hash
+    # the same dataset as collecting every episode again
+    assert main(["collect", *common, "--out", str(fresh), *dagger]) == 0
+    assert load_dataset(r1).data_hash == load_dataset(fresh).data_hash
+    # a base of another job is refused, naming it and what differs; round 2 may take round 1
+    capsys.readouterr()
+    two = [*dagger, *dagger]
+    for k, (argv, message) in enumerate(
+        [
+            (["--noisy", "1", *two], f"--base {r1}: another collect config (noisy differ)"),
+            (["--dagger-share", "0.5", *two], "another collect config (dagger_share differ)"),
+            (["--seed", "3", *two], "another collect config (seed differ)"),
+            (["--base", str(tmp_path / "none"), *two], f"--base {tmp_path / 'none'}: no manifest.json"),
+            (
+                [],
+                "DAgger checkpoints ['"
+                + checkpoint_hash(policy_ckpt)
+                + "'] are not the first of this job's []",
+            ),
+        ]
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main(["collect", *common, "--out", str(tmp_path / f"bad{k}"), "--base", str(r1), *argv])
+        assert exc.value.code == 2
+        assert message in capsys.readouterr().err

@@ -46,9 +46,12 @@ def run_collect(
     retries: list[dict] | None = None, rewind: int | None = None, max_attempts: int | None = None,
     dagger_checkpoints: list[str | Path] | None = None, dagger_method: str = "mind",
     dagger_share: float = 0.25, dagger_segment: int = 8, dagger_max_attempts: int = 4,
+    base: str | Path | None = None,
 ) -> dict:  # fmt: skip
     """Collect (or resume) a dataset. ``retries`` None takes the expert's ``default_retries``;
-    ``rewind`` / ``max_attempts`` None the expert's ``default_search`` (without retries: 0)."""
+    ``rewind`` / ``max_attempts`` None the expert's ``default_search`` (without retries: 0).
+    ``base``: a finished collection of the same job but fewer DAgger rounds, whose episodes
+    are linked in instead of collected again (``link_base``)."""
     from harness.data.episodes import load_dataset
     from harness.expert.base import default_retries, default_search, load_expert
     from harness.expert.collect import CollectConfig, collect, summarise
@@ -116,6 +119,11 @@ def run_collect(
                 )
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / JOB_FILE, job)
+    if base is not None:
+        from harness.expert.collect import episode_plan
+
+        planned = [eid for clip in clips for eid, _, _ in episode_plan(clip, cfg)]
+        extra["base"], linked = link_base(base, out, job, planned)
     # provenance is taken before the run: the code that ran, not the code at the end
     prov = provenance(
         {
@@ -125,6 +133,7 @@ def run_collect(
             "families": families,
             "per_family": per_family,
             "split": split,
+            "base": str(base) if base is not None else None,
         },  # fmt: skip
         data_hash=lib_manifest["data_hash"],
         seed=seed,
@@ -134,9 +143,66 @@ def run_collect(
     seconds = time.perf_counter() - t0
     data = load_dataset(out)
     summary = summarise(data, run, seconds, workers)
+    if base is not None:
+        summary["base_episodes_linked"] = linked  # by this call (0 when a resumed one had linked them)
     summary["provenance"] = prov
     write_json_atomic(out / "summary.json", summary)
     return summary
+
+
+def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> dict:
+    """Hard-link (copy across file systems) into ``out/episodes`` the episode files of the
+    finished collection ``base`` that ``planned`` names and ``out`` lacks; returns (what the
+    manifest records of the base, how many files this call linked).
+
+    A DAgger round adds one episode per train clip and changes none of the others (each
+    episode's rollout depends only on its clip, its id and the config), so round j+1 needs
+    only the new ``_d<j+1>`` episodes. The base must be the same job up to its DAgger rounds:
+    the same motion library, the same collect config without the DAgger fields, and DAgger
+    checkpoints (by hash) and settings that are a prefix of this job's."""
+    import os
+    import shutil
+
+    from harness.data.episodes import EPISODES_DIR, MANIFEST_FILE
+    from harness.io import atomic_path
+
+    base = Path(base)
+    path = base / MANIFEST_FILE
+    if not path.is_file():
+        raise ValueError(f"--base {base}: no {MANIFEST_FILE}; it takes a finished collection")
+    old = json.loads(path.read_text())
+    if old.get("motion_data_hash") != job["motion_data_hash"]:
+        raise ValueError(
+            f"--base {base}: collected from another motion library ({old.get('motion_data_hash')})"
+        )
+    theirs, mine = dict(old.get("collect_config", {})), dict(job["collect_config"])
+    t_hashes, m_hashes = theirs.get("dagger_checkpoint_hashes", []), mine.get("dagger_checkpoint_hashes", [])
+    if list(t_hashes) != list(m_hashes[: len(t_hashes)]) or len(t_hashes) > len(m_hashes):
+        raise ValueError(
+            f"--base {base}: its DAgger checkpoints {list(t_hashes)} are not the first of this job's {list(m_hashes)}"
+        )
+    for cfg in (theirs, mine):
+        cfg.pop("dagger_checkpoints", None)
+        cfg.pop("dagger_checkpoint_hashes", None)
+    if not t_hashes:  # no DAgger round in the base: its config has no DAgger settings at all
+        mine = {k: v for k, v in mine.items() if not k.startswith("dagger")}
+    diff = sorted(k for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k))
+    if diff:
+        raise ValueError(f"--base {base}: another collect config ({', '.join(diff)} differ)")
+    src, dst = base / EPISODES_DIR, out / EPISODES_DIR
+    dst.mkdir(parents=True, exist_ok=True)
+    linked = 0
+    for eid in planned:
+        a, b = src / f"{eid}.npz", dst / f"{eid}.npz"
+        if not a.is_file() or b.exists():
+            continue
+        try:
+            os.link(a, b)  # atomic: the name appears with the whole file behind it
+        except OSError:
+            with atomic_path(b) as tmp:
+                shutil.copyfile(a, tmp)
+        linked += 1
+    return {"path": str(base.resolve()), "data_hash": old.get("data_hash")}, linked
 
 
 def _check_dagger(checkpoints: list, method: str, share: float, segment: int, attempts: int) -> dict:
