@@ -150,7 +150,7 @@ def run_collect(
     return summary
 
 
-def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> dict:
+def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tuple[dict, int]:
     """Hard-link (copy across file systems) into ``out/episodes`` the episode files of the
     finished collection ``base`` that ``planned`` names and ``out`` lacks; returns (what the
     manifest records of the base, how many files this call linked).
@@ -197,7 +197,9 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> dic
         if not a.is_file() or b.exists():
             continue
         try:
-            os.link(a, b)  # atomic: the name appears with the whole file behind it
+            # atomic: the name appears with the whole file behind it; a later write of that
+            # episode (write_episode: a new file renamed over it) leaves the base's file as it was
+            os.link(a, b)
         except OSError:
             with atomic_path(b) as tmp:
                 shutil.copyfile(a, tmp)
