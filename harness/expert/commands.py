@@ -54,7 +54,7 @@ def run_collect(
     are linked in instead of collected again (``link_base``)."""
     from harness.data.episodes import load_dataset
     from harness.expert.base import default_retries, default_search, load_expert
-    from harness.expert.collect import CollectConfig, collect, summarise
+    from harness.expert.collect import CollectConfig, collect, episode_plan, summarise
     from harness.motion.store import load_library, verify_library
     from harness.provenance import package_versions, provenance
     from harness.sim.model import SimConfig, build_model
@@ -120,8 +120,6 @@ def run_collect(
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / JOB_FILE, job)
     if base is not None:
-        from harness.expert.collect import episode_plan
-
         planned = [eid for clip in clips for eid, _, _ in episode_plan(clip, cfg)]
         extra["base"], linked = link_base(base, out, job, planned)
     # provenance is taken before the run: the code that ran, not the code at the end

@@ -1,4 +1,4 @@
-"""Policy-driven rollouts for DAgger-style data (``harness collect --dagger K --dagger-ckpt PATH``).
+"""Policy-driven rollouts for DAgger-style data (``harness collect --dagger-ckpt PATH ...``).
 
 A behaviour-cloned policy drifts into states the expert's own rollouts never visit, and
 PDP-style noise (i.i.d., 0.01 rad on the PD targets) barely moves the body away from the
