@@ -161,7 +161,7 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
     import os
     import shutil
 
-    from harness.data.episodes import EPISODES_DIR, MANIFEST_FILE
+    from harness.data.episodes import EPISODES_DIR, MANIFEST_FILE, episode_path
     from harness.io import atomic_path
 
     base = Path(base)
@@ -175,7 +175,7 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
         )
     theirs, mine = dict(old.get("collect_config", {})), dict(job["collect_config"])
     t_hashes, m_hashes = theirs.get("dagger_checkpoint_hashes", []), mine.get("dagger_checkpoint_hashes", [])
-    if list(t_hashes) != list(m_hashes[: len(t_hashes)]) or len(t_hashes) > len(m_hashes):
+    if list(t_hashes) != list(m_hashes[: len(t_hashes)]):  # a longer base never matches the slice
         raise ValueError(
             f"--base {base}: its DAgger checkpoints {list(t_hashes)} are not the first of this job's {list(m_hashes)}"
         )
@@ -187,11 +187,10 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
     diff = sorted(k for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k))
     if diff:
         raise ValueError(f"--base {base}: another collect config ({', '.join(diff)} differ)")
-    src, dst = base / EPISODES_DIR, out / EPISODES_DIR
-    dst.mkdir(parents=True, exist_ok=True)
+    (out / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
     linked = 0
     for eid in planned:
-        a, b = src / f"{eid}.npz", dst / f"{eid}.npz"
+        a, b = episode_path(base, eid), episode_path(out, eid)
         if not a.is_file() or b.exists():
             continue
         try:
