@@ -158,3 +158,40 @@ def test_jumps_take_off_with_little_pitch_momentum(model):
         .plan()
         .conserve_flight_momentum
     )
+
+
+def test_two_foot_jumps_push_off_both_feet_and_within_the_legs_reach(model):
+    """A far forward jump's reference stays centred between the feet (it was planned as
+    two one-foot steps: off the right foot, onto the left, 9 cm to the side) and pushes off
+    without its CoM falling faster than gravity while the feet are on the floor (the
+    legs' reach limit dropped the pelvis by 6 cm at take-off: a dip no body can make)."""
+    from harness.expert.reference import Reference
+
+    cfg = LibraryConfig()
+    job = next(
+        j for j in plan_jobs(cfg)
+        if j.family == "jump_forward" and dict(j.params) == {"reps": 2, "dist": "far"}
+    )  # fmt: skip
+    ref = Reference.from_clip(build_clip(job, cfg), model)
+    assert len(ref.flights) == 2
+    assert np.abs(ref.com[:, 1]).max() < 0.005
+    az = np.diff(ref.com[:, 2], 2) * 30.0**2  # az[k]: acceleration at frame k + 1
+    for a, _ in ref.flights:
+        on_floor = az[a - 10 : a - 2]  # frames a - 9 .. a - 2: both feet down, pushing
+        assert on_floor.min() > -9.81, on_floor
+
+
+def test_reachable_flights_lower_a_whole_arc_only_where_the_legs_fall_short():
+    from harness.motion.procedural.plan import FPS, REACH_TOL, reachable_flights
+
+    t = np.arange(120) / FPS
+    flight = (t > 1.4) & (t < 1.7)
+    com_z = 0.9 + np.where(flight, 1.47 * (t - 1.4) - 4.905 * (t - 1.4) ** 2, 0.0)
+    drop = np.zeros_like(t)
+    drop[41] = 0.06  # the take-off frame out of reach
+    out = reachable_flights(com_z, flight, drop)
+    assert np.allclose(out[flight], com_z[flight] - 0.06)  # the arc shifted, still ballistic
+    assert np.allclose(out[:20], com_z[:20]) and np.allclose(out[-20:], com_z[-20:])
+    assert np.abs(np.diff(out - com_z, 3)).max() < 0.004  # blended in and out smoothly (a step: 0.06)
+    drop[41] = REACH_TOL / 2
+    assert np.array_equal(reachable_flights(com_z, flight, drop), com_z)

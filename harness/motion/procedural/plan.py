@@ -193,6 +193,48 @@ def realise(
     return qpos
 
 
+#: take-off / landing drops below this (m) leave a jump's CoM plan as it is
+REACH_TOL = 0.005
+#: frames around a flight over which its take-off and landing drops are taken, and
+#: seconds over which the lowered CoM blends in (during the crouch) and out again
+REACH_FRAMES, REACH_BLEND_S = 8, 0.3
+
+
+def reachable_flights(com_z: np.ndarray, flight: np.ndarray, drop: np.ndarray) -> np.ndarray:
+    """A jump's vertical CoM plan lowered where its legs cannot reach the floor.
+
+    A forward jump leaves the floor with the CoM ahead of the feet, so the legs are
+    inclined and the planned take-off height is out of their reach; placing the pelvis
+    then drops it by several centimetres for the take-off frames alone, which puts into
+    the clip a CoM that falls (faster than gravity, feet on the floor) and then shoots up
+    at twice the take-off speed: a push-off no body can make (on the default library
+    the far forward jumps dipped by 6 cm, and the tracker lost almost all of them). So
+    every flight whose take-off or landing drop (``drop``: the frames ``REACH_FRAMES``
+    around it) exceeds ``REACH_TOL`` gets its whole CoM arc, take-off to landing,
+    lowered by that drop, blending in and out over ``REACH_BLEND_S`` in the crouches
+    before and after: the flight stays ballistic (a constant shift) and its duration,
+    hence its take-off speed, is unchanged. Other flights, and plans without any, are
+    left exactly as they are.
+    """
+    n = len(com_z)
+    t = np.arange(n) / FPS
+    edges = np.diff(np.asarray(flight, np.int8))
+    starts, ends = np.flatnonzero(edges == 1) + 1, np.flatnonzero(edges == -1) + 1
+    lowered = np.zeros(n)
+    for a in starts:
+        b = next((int(e) for e in ends if e > a), n)  # first frame back on the floor
+        lo, hi = max(a - REACH_FRAMES, 0), min(b + REACH_FRAMES, n)
+        depth = float(drop[lo:hi].max())
+        if depth <= REACH_TOL:
+            continue
+        t0, t1 = t[lo], t[hi - 1]
+        w = np.clip((t - (t0 - REACH_BLEND_S)) / REACH_BLEND_S, 0, 1)
+        w = np.minimum(w, np.clip(((t1 + REACH_BLEND_S) - t) / REACH_BLEND_S, 0, 1))
+        w = w**3 * (10 - 15 * w + 6 * w**2)  # minimum-jerk blends
+        lowered = np.maximum(lowered, depth * w)
+    return com_z - lowered
+
+
 def _realise_balanced(plan: Plan, pelvis_rpy: np.ndarray, iterations: int, zmp_iterations: int) -> np.ndarray:
     """Balance and place ``plan`` with the pelvis orientation ``pelvis_rpy`` (T, 3).
 
@@ -216,9 +258,13 @@ def _realise_balanced(plan: Plan, pelvis_rpy: np.ndarray, iterations: int, zmp_i
     supported = ~flight
     zmp_in = target.copy()
     weight = r.kin.total_mass * 9.81
+    if plan.com_z is not None and flight.any():
+        com_xy = plan_com_xy(zmp_in, com_z, flight, target[0], FPS)
+        _, drop = _place(plan, com_xy, com_z, pelvis_mat, iterations)
+        com_z = reachable_flights(com_z, flight, drop)
     for it in range(zmp_iterations + 1):
         com_xy = plan_com_xy(zmp_in, com_z, flight, target[0], FPS)
-        qpos = _place(plan, com_xy, com_z, pelvis_mat, iterations)
+        qpos, _ = _place(plan, com_xy, com_z, pelvis_mat, iterations)
         if it == zmp_iterations:
             break
         true_zmp, fz = multibody_zmp(r.model, qpos, FPS, r.data)
@@ -231,8 +277,12 @@ def _realise_balanced(plan: Plan, pelvis_rpy: np.ndarray, iterations: int, zmp_i
     return qpos
 
 
-def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> np.ndarray:
-    """Move the pelvis until the whole-body CoM follows (com_xy, com_z); legs by IK."""
+def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """Move the pelvis until the whole-body CoM follows (com_xy, com_z); legs by IK.
+
+    Returns the qpos (T, 76) and the (T,) drop the last step still had to take off the
+    pelvis (unsmoothed) so that no leg over-extends: where it is not 0 the CoM does not
+    follow ``com_z``."""
     r = rig()
     pelvis_offset_z = r.pelvis_height - r.neutral_com[2]
     angles = plan.angles.copy()
@@ -259,7 +309,7 @@ def _place(plan: Plan, com_xy, com_z, pelvis_mat, iterations: int) -> np.ndarray
     drop = _reach_drop(pelvis, pelvis_mat, plan)
     pelvis[:, 2] -= drop
     _legs(pelvis, pelvis_mat, plan, angles, foot_mats)
-    return _assemble(pelvis, pelvis_mat, angles)
+    return _assemble(pelvis, pelvis_mat, angles), drop
 
 
 def _assemble(pelvis, pelvis_mat, angles) -> np.ndarray:

@@ -127,12 +127,19 @@ def foot_tracks(
             cur_xy, cur_yaw = np.asarray(st.xy, dtype=np.float64), st.yaw
         tracks[side] = FootTrack(pos=pos, yaw=yaw, contact=contact, load=np.zeros(len(t)), pitch=pitch)
 
-    # share of the weight on the left foot: 1 while the right swings, 0 while the left does
+    # share of the weight on the left foot: 1 while the right swings, 0 while the left does,
+    # and 1/2 into a two-foot jump (both feet lift together: no weight shift onto either;
+    # treated as two one-foot steps, the jump pushed off the right foot alone and landed
+    # on the left, 3-9 cm to the side in every jump of the default library)
     keys_t, keys_v = [0.0], [0.5]
     ordered = sorted(steps, key=lambda s: s.t_lift)
+    lifts = {(s.side, s.t_lift) for s in ordered}
     prev_land = None
     for st in ordered:
-        target = 0.0 if st.side == "L" else 1.0
+        both = ("R" if st.side == "L" else "L", st.t_lift) in lifts
+        if both and st.side == "R":  # the left foot's step stands for the jump
+            continue
+        target = 0.5 if both else 0.0 if st.side == "L" else 1.0
         begin = st.t_lift - shift if prev_land is None else max(prev_land, st.t_lift - shift)
         begin = max(begin, keys_t[-1])
         keys_t += [begin, st.t_lift]
