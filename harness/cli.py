@@ -107,7 +107,7 @@ def _collect(args: argparse.Namespace) -> int:
         retries=[] if args.no_retries else [_parse_sets(r.split(",")) for r in args.retry] if args.retry else None,
         rewind=args.rewind, max_attempts=args.max_attempts, dagger_checkpoints=args.dagger_ckpt,
         dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
-        dagger_max_attempts=args.dagger_attempts, base=args.base,
+        dagger_max_attempts=args.dagger_attempts, dagger_keep_prefix=args.dagger_keep_prefix, base=args.base,
     )  # fmt: skip
     print(json.dumps({k: v for k, v in summary.items() if k != "provenance"}, indent=2))
     return 0
@@ -382,6 +382,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=4,
         metavar="N",
         help="rollouts per DAgger episode at most (default 4)",
+    )
+    col.add_argument(
+        "--dagger-keep-prefix",
+        type=int,
+        default=0,
+        metavar="FRAMES",
+        help="keep a DAgger episode the expert cannot save up to FRAMES frames before its failure "
+        "(its rows are DAgger labels too; kept if 32 rows or more remain); default 0: dropped",
     )
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)

@@ -10,7 +10,7 @@ import pytest
 
 from harness.cli import main
 from harness.data.episodes import load_dataset
-from harness.expert.collect import CollectConfig, Tracker, dagger_round, episode_plan
+from harness.expert.collect import DAGGER_MIN_PREFIX, CollectConfig, Tracker, dagger_round, episode_plan
 from harness.expert.dagger import checkpoint_hash
 from methods.mind.config import MINDConfig
 from methods.mind.plugin import MIND
@@ -57,6 +57,32 @@ def test_the_policy_drives_its_segments_and_the_expert_labels_every_frame(policy
     assert not np.array_equal(other.states, ep.states)
 
 
+def test_a_dagger_episode_the_expert_cannot_save_keeps_its_rows_up_to_the_margin(policy_ckpt):
+    clip = _family_clip("raise_one_arm")
+    # the (random-weight) policy throws the body off within frames of its first segment (from
+    # frame 32 with this draw), and the expert cannot bring it back
+    cfg = _cfg(policy_ckpt, dagger_share=0.25, dagger_segment=8, fail_distance=0.3, dagger_max_attempts=1)
+    dropping = Tracker(cfg)
+    _lively(dropping.drivers[0].policy)
+    lost, _, _, _ = dropping.run(clip, "c_d1", noisy=True, dagger=True)
+    assert not lost.success and "failed_at" not in lost.extra["dagger"]
+    fail = len(lost.states) - 1  # the frame whose step went past the failure distance
+    assert fail + 1 - 3 >= DAGGER_MIN_PREFIX
+    keeping = Tracker(replace(cfg, dagger_keep_prefix=3))
+    _lively(keeping.drivers[0].policy)
+    kept, _, _, _ = keeping.run(clip, "c_d1", noisy=True, dagger=True)
+    assert kept.success and kept.extra["dagger"]["failed_at"] == fail
+    np.testing.assert_array_equal(kept.states, lost.states[: fail + 1 - 3])
+    np.testing.assert_array_equal(kept.actions, lost.actions[: fail + 1 - 3])
+    assert kept.max_error_mm < lost.max_error_mm  # the frames going past it are not kept
+    assert kept.extra["dagger"]["policy_frames"] == keeping.drivers[0].frames_driven(len(kept.states)) > 0
+    # a failure before DAGGER_MIN_PREFIX + margin rows drops the episode as before
+    dropping = Tracker(replace(cfg, dagger_keep_prefix=fail + 2 - DAGGER_MIN_PREFIX))
+    _lively(dropping.drivers[0].policy)
+    short, _, _, _ = dropping.run(clip, "c_d1", noisy=True, dagger=True)
+    assert not short.success and len(short.states) == fail + 1
+
+
 def test_only_train_clips_get_dagger_episodes_and_old_configs_stay_as_they_were(policy_ckpt):
     clip = _family_clip("raise_one_arm")
     cfg = _cfg(policy_ckpt)
@@ -96,6 +122,8 @@ def test_collect_with_dagger_reports_them_apart(tiny_library, policy_ckpt, tmp_p
         (["--dagger-ckpt", "CKPT", "--dagger-share", "0"], "--dagger-share must be in (0, 1]"),
         (["--dagger-ckpt", "CKPT", "--dagger-segment", "0"], "--dagger-segment must be >= 1"),
         (["--dagger-ckpt", "CKPT", "--dagger-method", "nope"], "unknown method 'nope'"),
+        (["--dagger-ckpt", "CKPT", "--dagger-keep-prefix", "-1"], "--dagger-keep-prefix must be >= 0"),
+        (["--dagger-keep-prefix", "30"], "--dagger-keep-prefix needs --dagger-ckpt"),
     ],
 )
 def test_collect_dagger_bad_input(tiny_library, policy_ckpt, tmp_path, capsys, extra, message):  # noqa: F811

@@ -44,6 +44,9 @@ from harness.motion.clip import MotionClip
 
 #: PHC's tracking failure criterion: mean body-position error above this (m)
 FAIL_DISTANCE = 0.5
+#: rows a failed DAgger episode's prefix needs to be kept (``CollectConfig.dagger_keep_prefix``):
+#: one state history and one future of the methods' windows
+DAGGER_MIN_PREFIX = 32
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,10 @@ class CollectConfig:
     #: rollouts per DAgger episode at most: the search re-draws the policy's segments too, and
     #: an unbounded one spends most of the collection on states the expert cannot save
     dagger_max_attempts: int = 4
+    #: a DAgger episode the search cannot save keeps its rows up to this many frames before
+    #: the failure (0: dropped, as any failed episode); kept only if that leaves
+    #: ``DAGGER_MIN_PREFIX`` rows or more
+    dagger_keep_prefix: int = 0
 
     def attempts(self, configs: int) -> int:
         return self.max_attempts or configs
@@ -78,7 +85,7 @@ class CollectConfig:
     def to_dict(self) -> dict:
         out = asdict(self)
         out["retries"] = [dict(r) for r in self.retries]  # as JSON reads it back
-        for key in ("rewind", "max_attempts"):  # collections made before they existed keep their manifests
+        for key in ("rewind", "max_attempts", "dagger_keep_prefix"):  # older collections keep their manifests
             if not out[key]:
                 del out[key]
         if self.dagger_checkpoints:
@@ -224,6 +231,16 @@ class Tracker:
         # rows pair each state with the clean action taken in it: the final state of a
         # successful episode has no action, the state a failing action led to is not kept
         m = min(len(states), len(actions))
+        failed_at = None
+        if driver is not None and not success and cfg.dagger_keep_prefix:
+            # DAgger labels every state the rollout visits (Ross et al. 2011), whether or not
+            # the expert then saves the episode: the policy's drifts that end in a fall are
+            # the states the data lacks most. The last frames before the failure, where the
+            # body is already going down, are left out.
+            if m - cfg.dagger_keep_prefix >= DAGGER_MIN_PREFIX:
+                failed_at, m = len(errors) - 1, m - cfg.dagger_keep_prefix
+                del errors[m:]
+                success = True  # every kept row was tracked within the failure distance
         ep = Episode(
             episode_id=episode_id, clip_id=clip.clip_id, split=clip.split, family=clip.family,
             captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noise is not None else 0.0,
@@ -240,6 +257,8 @@ class Tracker:
             ep.extra["schedule"] = schedule
         if driver is not None:
             ep.extra["dagger"] = {"policy_frames": driver.frames_driven(len(errors))}
+            if failed_at is not None:
+                ep.extra["dagger"]["failed_at"] = failed_at  # a prefix: frames 0..m-1 kept
         return ep, wall, frames / clip.fps, self.env.external_force()
 
     def _next(self, fail: int, active: list[int], tried: dict[int, set[int]]) -> tuple[int, int] | None:
@@ -389,20 +408,28 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
 
 
 def _dagger_figures(dagger) -> dict:
-    driven = dagger["extra"].map(lambda e: json.loads(e)["dagger"]["policy_frames"])
-    ok = dagger[dagger["success"]]
-    return {
+    extra = dagger["extra"].map(lambda e: json.loads(e)["dagger"])
+    driven = extra.map(lambda d: d["policy_frames"])
+    prefix = extra.map(lambda d: "failed_at" in d).to_numpy(bool)
+    kept = dagger["success"].to_numpy(bool)
+    # success: tracked to the clip's end; a kept prefix of a failed episode is not one
+    tracked = dagger.assign(success=kept & ~prefix)
+    out = {
         "dagger_episodes": int(len(dagger)),
-        "dagger_success_rate": round(float(dagger["success"].mean()), 4),
+        "dagger_success_rate": round(float(tracked["success"].mean()), 4),
         "dagger_success_rate_by_round": {
             int(j): round(float(g["success"].mean()), 4)
-            for j, g in dagger.groupby(dagger["episode_id"].map(dagger_round))
+            for j, g in tracked.groupby(tracked["episode_id"].map(dagger_round))
         },
         "dagger_success_rate_by_family": {
-            fam: round(float(g["success"].mean()), 4) for fam, g in sorted(dagger.groupby("family"))
+            fam: round(float(g["success"].mean()), 4) for fam, g in sorted(tracked.groupby("family"))
         },
         # share of the kept episodes' frames the policy drove
         "dagger_policy_frame_share": round(
-            float(driven[dagger["success"]].sum() / max(ok["frames"].sum(), 1)), 4
+            float(driven[kept].sum() / max(dagger["frames"][kept].sum(), 1)), 4
         ),
     }
+    if prefix.any():
+        out["dagger_prefix_episodes"] = int(prefix.sum())
+        out["dagger_kept_rate"] = round(float(kept.mean()), 4)
+    return out

@@ -46,7 +46,7 @@ def run_collect(
     retries: list[dict] | None = None, rewind: int | None = None, max_attempts: int | None = None,
     dagger_checkpoints: list[str | Path] | None = None, dagger_method: str = "mind",
     dagger_share: float = 0.25, dagger_segment: int = 8, dagger_max_attempts: int = 4,
-    base: str | Path | None = None,
+    dagger_keep_prefix: int = 0, base: str | Path | None = None,
 ) -> dict:  # fmt: skip
     """Collect (or resume) a dataset. ``retries`` None takes the expert's ``default_retries``;
     ``rewind`` / ``max_attempts`` None the expert's ``default_search`` (without retries: 0).
@@ -67,8 +67,9 @@ def run_collect(
         if value is not None and value < 0:
             raise ValueError(f"{flag} must be >= 0, got {value}")
     dagger_fields = _check_dagger(
-        dagger_checkpoints or [], dagger_method, dagger_share, dagger_segment, dagger_max_attempts
-    )
+        dagger_checkpoints or [], dagger_method, dagger_share, dagger_segment, dagger_max_attempts,
+        dagger_keep_prefix,
+    )  # fmt: skip
     model = build_model()
     load_expert(expert, model, expert_config)  # fail early on a bad name or config
     if retries is None:
@@ -204,11 +205,17 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
     return {"path": str(base.resolve()), "data_hash": old.get("data_hash")}, linked
 
 
-def _check_dagger(checkpoints: list, method: str, share: float, segment: int, attempts: int) -> dict:
+def _check_dagger(
+    checkpoints: list, method: str, share: float, segment: int, attempts: int, keep_prefix: int = 0
+) -> dict:
     """The CollectConfig fields of DAgger episodes, after loading each policy once here, so
     that a bad checkpoint fails before any worker starts."""
     if not checkpoints:
+        if keep_prefix:
+            raise ValueError("--dagger-keep-prefix needs --dagger-ckpt: it applies to DAgger episodes only")
         return {}
+    if keep_prefix < 0:
+        raise ValueError(f"--dagger-keep-prefix must be >= 0, got {keep_prefix}")
     if not 0 < share <= 1:
         raise ValueError(f"--dagger-share must be in (0, 1], got {share}")
     if segment < 1:
@@ -227,4 +234,5 @@ def _check_dagger(checkpoints: list, method: str, share: float, segment: int, at
         "dagger_share": float(share),
         "dagger_segment": int(segment),
         "dagger_max_attempts": int(attempts),
+        "dagger_keep_prefix": int(keep_prefix),
     }
