@@ -207,8 +207,9 @@ def reachable_flights(com_z: np.ndarray, flight: np.ndarray, drop: np.ndarray) -
     inclined and the planned take-off height is out of their reach; placing the pelvis
     then drops it by several centimetres for the take-off frames alone, which puts into
     the clip a CoM that falls (faster than gravity, feet on the floor) and then shoots up
-    at twice the take-off speed: a push-off no body can make (on the default library
-    the far forward jumps dipped by 6 cm, and the tracker lost almost all of them). So
+    at twice the take-off speed: a push-off no body can make (the far forward jumps of
+    the default library dipped by 6 cm; the tracker's first attempt kept 1 of 8 sampled
+    single far jumps, 4 of 8 with this). So
     every flight whose take-off or landing drop (``drop``: the frames ``REACH_FRAMES``
     around it) exceeds ``REACH_TOL`` gets its whole CoM arc, take-off to landing,
     lowered by that drop, blending in and out over ``REACH_BLEND_S`` in the crouches
