@@ -34,12 +34,13 @@ def main(jumps_dir: str = "runs/physgt_j", library_dir: str = "runs/motions") ->
     clips = json.loads((Path(library_dir) / "summary.json").read_text())["clips_by_family"]
     new = pd.read_parquet(Path(jumps_dir) / "episodes.parquet")
     gmpjpe = old_gmpjpe()
+    recollected = set(new["family"])
     episodes = kept = clean = clean_kept = 0
     error_sum = 0.0
     families = {}
     for fam, n_clips in sorted(clips.items()):
         n = 3 * n_clips  # one clean and two noisy episodes per clip
-        if fam in set(new["family"]):
+        if fam in recollected:
             eps = new[new["family"] == fam]
             assert len(eps) == n, f"{fam}: {len(eps)} episodes in {jumps_dir}, the library makes {n}"
             ok = eps[eps["success"]]

@@ -214,21 +214,17 @@ def reachable_flights(com_z: np.ndarray, flight: np.ndarray, drop: np.ndarray) -
     around it) exceeds ``REACH_TOL`` gets its whole CoM arc, take-off to landing,
     lowered by that drop, blending in and out over ``REACH_BLEND_S`` in the crouches
     before and after: the flight stays ballistic (a constant shift) and its duration,
-    hence its take-off speed, is unchanged. Other flights, and plans without any, are
+    hence its take-off speed, is unchanged. Flights closer than ``2 REACH_FRAMES`` share
+    one window (``momentum.flight_windows``). Other flights, and plans without any, are
     left exactly as they are.
     """
-    n = len(com_z)
-    t = np.arange(n) / FPS
-    edges = np.diff(np.asarray(flight, np.int8))
-    starts, ends = np.flatnonzero(edges == 1) + 1, np.flatnonzero(edges == -1) + 1
-    lowered = np.zeros(n)
-    for a in starts:
-        b = next((int(e) for e in ends if e > a), n)  # first frame back on the floor
-        lo, hi = max(a - REACH_FRAMES, 0), min(b + REACH_FRAMES, n)
-        depth = float(drop[lo:hi].max())
+    t = np.arange(len(com_z)) / FPS
+    lowered = np.zeros(len(com_z))
+    for seg in flight_windows(np.asarray(flight, bool), REACH_FRAMES / FPS, FPS):
+        depth = float(drop[seg].max())
         if depth <= REACH_TOL:
             continue
-        t0, t1 = t[lo], t[hi - 1]
+        t0, t1 = t[seg[0]], t[seg[-1]]
         w = np.clip((t - (t0 - REACH_BLEND_S)) / REACH_BLEND_S, 0, 1)
         w = np.minimum(w, np.clip(((t1 + REACH_BLEND_S) - t) / REACH_BLEND_S, 0, 1))
         w = w**3 * (10 - 15 * w + 6 * w**2)  # minimum-jerk blends
