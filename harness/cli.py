@@ -182,7 +182,7 @@ def _run(args: argparse.Namespace) -> int:
         args.method, args.ckpt, args.out or f"runs/run/{args.method}", args.reps, args.evaluator, args.guidance,
         args.batch, args.seed, args.max_items, args.mm_texts, args.mm_gens, progress=not args.quiet,
         action_guidance=args.action_guidance, split=args.split, data=args.data, sample_steps=args.sample_steps,
-        execute=args.execute, temperature=args.temperature,
+        execute=args.execute, temperature=args.temperature, overlap=args.overlap,
     )  # fmt: skip
     view = {
         k: summary[k]
@@ -211,6 +211,13 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 
@@ -501,6 +508,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--execute", type=_positive_int, metavar="N",
         help="actions of each predicted chunk executed before the policy is asked again, where a "
         "method predicts chunks (MIND; default: the config's, else the whole chunk)",
+    )  # fmt: skip
+    run.add_argument(
+        "--overlap", type=_non_negative_int, metavar="N",
+        help="leading actions of each new chunk fixed to those the previous chunk predicted but did not "
+        "execute, the rest sampled to agree with them (MIND, inpainting; needs --execute + N <= chunk; "
+        "default: the config's, 0 = independent chunks)",
     )  # fmt: skip
     run.add_argument(
         "--temperature", type=_non_negative_float, metavar="T",

@@ -104,6 +104,7 @@ def run_method(
     mm_texts: int = 0, mm_gens: int = 30, rrd_rollouts: int = 16, progress: bool = True,
     action_guidance: float | None = None, split: str = "test", data: str = "runs/physgt",
     sample_steps: int | None = None, execute: int | None = None, temperature: float | None = None,
+    overlap: int | None = None,
 ) -> dict:  # fmt: skip
     """Roll out the test captions (or, with ``split="val"``, the validation captions of
     ``data``) from the neutral pose, save the rollouts, evaluate them, and write
@@ -142,6 +143,7 @@ def run_method(
             ("sample_steps", sample_steps),
             ("execute", execute),
             ("temperature", temperature),
+            ("overlap", overlap),
         )
         if v is not None
     }
@@ -160,7 +162,7 @@ def run_method(
         items = [items[i] for i in keep]
     prov = provenance(
         {"method": method, "checkpoint": str(ckpt_path), "evaluator": str(ev_dir), "reps": reps, "guidance": guidance,
-         "action_guidance": action_guidance, "sample_steps": sample_steps, "execute": execute, "temperature": temperature, "split": split, "data": data if split == "val" else None,
+         "action_guidance": action_guidance, "sample_steps": sample_steps, "execute": execute, "temperature": temperature, "overlap": overlap, "split": split, "data": data if split == "val" else None,
          "batch": batch, "max_items": max_items, "mm_texts": mm_texts, "mm_gens": mm_gens},
         policy.checkpoint.get("data_hash"), seed,
     )  # fmt: skip
@@ -188,6 +190,7 @@ def run_method(
     summary["sample_steps"] = getattr(policy, "sample_steps", None)
     summary["execute"] = int(policy.chunk)
     summary["temperature"] = getattr(policy, "temperature", None)
+    summary["overlap"] = getattr(policy, "overlap", None)
     summary["checkpoint"] = str(ckpt_path)
     summary["rollout_seconds"] = rollout_seconds
     summary["wall_seconds"] = time.perf_counter() - t0

@@ -73,6 +73,26 @@ def test_classifier_free_guidance_combines_the_two_branches():
         torch.testing.assert_close(x0, u + w * (c - u))
 
 
+def test_inpainting_keeps_the_known_prefix_and_shows_it_to_the_denoiser():
+    d = Diffusion(100, 6)
+    known = torch.randn(2, 1, 3)
+    seen = []
+
+    def echo(x, k, on):  # predicts x0 as the input itself: what it was shown
+        seen.append((int(k[0]), x.clone()))
+        return x, x
+
+    x0, _, _ = d.sample(echo, (2, 4, 3), guidance=1.0, generator=torch.Generator().manual_seed(0), known=known)
+    torch.testing.assert_close(x0[:, :1], known)
+    # at the last pass (k = 0) the known positions are almost clean: sqrt(abar_0) known + small noise
+    k_last, x_last = seen[-1]
+    assert k_last == 0 and torch.allclose(x_last[:, :1], known, atol=0.2)
+    # the first pass sees them at the noisiest level, not clean
+    assert not torch.allclose(seen[0][1][:, :1], known, atol=0.2)
+    free, _, _ = d.sample(echo, (2, 4, 3), guidance=1.0, generator=torch.Generator().manual_seed(0))
+    assert not torch.allclose(free[:, :1], known)
+
+
 def test_dit_ignores_padded_memory_tokens():
     torch.manual_seed(0)
     net = DiT(6, 4, 16, 2, 2).eval()
@@ -154,6 +174,8 @@ def test_policy_rolls_out_in_physics_deterministically(trained):
         {"use_vae": False},
         {"latent_dim": 16, "downsample": 2},
         {"action_space": "delta"},
+        {"state_adaln": True},
+        {"state_adaln": True, "text_cond": "adaln"},
     ],
 )
 def test_ablation_switches_train_and_act(data, tmp_path, switch):
@@ -167,6 +189,7 @@ def test_ablation_switches_train_and_act(data, tmp_path, switch):
     assert actions.shape == (1, 4, 69) and np.isfinite(actions).all()
     assert (policy.model.iip is None) == (switch.get("use_iip") is False)
     assert (policy.model.hip is None) == (switch.get("use_hip") is False)
+    assert (policy.model.state_ada is not None) == bool(switch.get("state_adaln"))
 
 
 def test_history_noise_perturbs_only_the_joint_stage(data, tmp_path):
@@ -381,6 +404,29 @@ def test_execute_runs_the_head_of_the_same_chunk_and_replans_sooner(trained):
             MIND.load(trained, execute=bad)
     with pytest.raises(ValueError, match="execute 0"):
         MINDConfig(**{**TINY, "execute": 0})
+
+
+def test_overlap_continues_the_previous_chunks_unexecuted_actions(trained):
+    policy = _lively(MIND.load(trained, execute=3, overlap=1))
+    assert (policy.chunk, policy.overlap) == (3, 1)
+    rng = np.random.default_rng(0)
+    hist = np.repeat(rng.normal(size=(2, 1, 358)), 16, axis=1)
+    policy.begin(["a person waves", "a person jumps"], hist[:, 0], seed=5)
+    first = policy.act(hist)
+    planned = policy._tail.copy()  # the 4th action of the first chunk, not executed
+    second = policy.act(hist + rng.normal(scale=0.1, size=hist.shape))
+    np.testing.assert_allclose(second[:, 0], planned[:, 0], atol=1e-5)
+    assert not np.allclose(second[:, 1], first[:, 1])
+    # a new episode starts without a plan to continue
+    policy.begin(["a person waves", "a person jumps"], hist[:, 0], seed=5)
+    np.testing.assert_array_equal(policy.act(hist), first)
+    items = [Item("a person waves", 11, "c0", "f0")]
+    (r,) = rollout(policy, [items], batch=1, seed=3, progress=False)
+    assert r.states.shape == (11, 358)
+    with pytest.raises(ValueError, match="overlap 1: at most chunk - execute"):
+        MIND.load(trained, overlap=1)  # the whole chunk runs: nothing is left to overlap
+    with pytest.raises(ValueError, match="overlap -1 must be >= 0"):
+        MINDConfig(**{**TINY, "execute": 3, "overlap": -1})
 
 
 def test_temperature_scales_the_starting_noise(trained):

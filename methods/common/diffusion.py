@@ -50,16 +50,28 @@ class Diffusion:
         generator: torch.Generator | None = None,
         clip: float | None = None,
         temperature: float = 1.0,
+        known: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """DDIM from Gaussian noise of std ``temperature`` (1: the trained distribution).
         Guidance: x0 = x0_u + w (x0_c - x0_u) (w = 1: conditional only, w = 0: text masked);
         both passes run as one batch of 2B. Returns (x0, hidden,
         hidden_uncond): the final-layer hidden states of the last pass with text (of the
-        text-masked pass when w = 0) and, when both ran, of the last text-masked pass (else None)."""
+        text-masked pass when w = 0) and, when both ran, of the last text-masked pass (else None).
+
+        ``known`` (B, n, ...): the first n positions along dim 1 are given, and the rest is
+        sampled to agree with them (inpainting by replacement, as Diffuser and Diffusion
+        Policy's inpainting: before every pass those positions of x_k are the known values
+        noised to level k with one fixed draw, and the returned x0 holds them exactly)."""
         b = shape[0]
         x = torch.randn(shape, generator=generator) * temperature
+        n_known = 0 if known is None else known.shape[1]
+        if n_known:
+            known_noise = torch.randn(known.shape, generator=generator)
         x0 = hidden = hidden_u = None
         for i, k_val in enumerate(self.timesteps.tolist()):
+            if n_known:
+                x = x.clone()
+                x[:, :n_known] = self.q_sample(known, torch.full((b,), k_val, dtype=torch.long), known_noise)
             if guidance in (0.0, 1.0):
                 on = torch.full((b,), guidance == 1.0)
                 x0, hidden = denoise(x, torch.full((b,), k_val, dtype=torch.long), on)
@@ -71,6 +83,8 @@ class Diffusion:
                 x0 = x0_u + guidance * (x0_c - x0_u)
             if clip is not None:
                 x0 = x0.clamp(-clip, clip)
+            if n_known:
+                x0 = torch.cat([known, x0[:, n_known:]], 1)
             ab = self.alpha_bar[k_val]
             if i + 1 < len(self.timesteps):
                 ab_next = self.alpha_bar[int(self.timesteps[i + 1])]

@@ -37,6 +37,12 @@ class MINDConfig:
     # None: all of them. The paper gives the prediction horizon (4), not how many of the
     # predicted actions run; ours, see methods/mind/README.md
     execute: int | None = None
+    # leading actions of each new chunk fixed to the previous chunk's actions that were
+    # predicted but not executed (needs execute + overlap <= chunk), the rest sampled to agree
+    # with them by inpainting: consecutive chunks then continue one plan instead of being
+    # independent draws; ours, 0 = off (the paper's independent chunks). See
+    # methods/mind/README.md.
+    overlap: int = 0
     hip_frames: int = 16
     # --- diffusion (paper silent on steps: ours)
     train_steps: int = 100
@@ -68,6 +74,12 @@ class MINDConfig:
     # IIP (through the VAE) and ADiT, so the policy sees states a little off the expert's
     # and learns to act from them (closed loop drifts there); ours, 0 = off (the paper's)
     history_noise: float = 0.0
+    # ADiT's adaptive norms also receive an MLP embedding of the newest state of the history
+    # (the state the chunk is chosen in), next to the whole history by cross-attention: every
+    # block is modulated by the exact current state instead of reading it through one
+    # ``width``-wide token (358 -> 128 at the cpu size). Ours; false = the paper's
+    # cross-attention only. See methods/mind/README.md.
+    state_adaln: bool = False
     checkpoint_every: int = 1000
     seed: int = 0
 
@@ -97,6 +109,12 @@ class MINDConfig:
         need(
             self.execute is None or 1 <= self.execute <= self.chunk,
             f"execute {self.execute}: between 1 and chunk ({self.chunk}), or unset (all of the chunk)",
+        )
+        need(self.overlap >= 0, f"overlap {self.overlap} must be >= 0")
+        need(
+            self.overlap <= self.chunk - (self.execute or self.chunk),
+            f"overlap {self.overlap}: at most chunk - execute ({self.chunk} - {self.execute or self.chunk}) "
+            "actions of a chunk are left unexecuted to overlap the next",
         )
         need(self.sample_steps <= self.train_steps, "sample_steps must be <= train_steps")
         need(0.0 <= self.text_mask_prob < 1.0, f"text_mask_prob {self.text_mask_prob} not in [0, 1)")

@@ -66,6 +66,9 @@ class MINDModel(nn.Module):
         self.adit = DiT(ACTION_DIM, cfg.chunk, w, cfg.depth, cfg.heads, cfg.dropout)
         self.state_proj = nn.Linear(STATE_DIM, w)
         self.state_pos = nn.Parameter(torch.randn(1, cfg.history, w) * 0.02)
+        self.state_ada = (
+            nn.Sequential(nn.Linear(STATE_DIM, 2 * w), nn.SiLU(), nn.Linear(2 * w, w)) if cfg.state_adaln else None
+        )
         self.diffusion = Diffusion(cfg.train_steps, cfg.sample_steps)
 
     # ------------------------------------------------------------ conditioning
@@ -100,7 +103,11 @@ class MINDModel(nn.Module):
         if iip_hidden is not None:
             extra.append((iip_hidden, IIP))
         mem, pad = self._memory(text, extra)
-        return self.adit(x, k, mem, pad, text[2])
+        cond = text[2]
+        if self.state_ada is not None:
+            now = self.state_ada(states[:, -1])
+            cond = now if cond is None else cond + now
+        return self.adit(x, k, mem, pad, cond)
 
     # ------------------------------------------------------------ training
     def _denoise_loss(self, fn, x0, *cond, weight=None, need_hidden=True):

@@ -51,7 +51,7 @@ class MIND:
     @classmethod
     def load(cls, checkpoint: str | Path, guidance: float | None = None, sample_steps: int | None = None,
              action_guidance: float | None = None, execute: int | None = None,
-             temperature: float | None = None):  # fmt: skip
+             temperature: float | None = None, overlap: int | None = None):  # fmt: skip
         from harness.data.windows import Normalizer
         from harness.text import load_backbone
         from methods.common.text import TokenCache
@@ -74,7 +74,7 @@ class MIND:
             cfg, model, vae, norm, ckpt["latent_mean"], ckpt["latent_std"],
             TokenCache(load_backbone(cfg.text_encoder)), guidance, sample_steps, action_guidance,
             ActionCodec(cfg.action_space, norm, ckpt["stats"], ckpt.get("action_delta")), execute,
-            temperature,
+            temperature, overlap,
         )  # fmt: skip
         policy.checkpoint = ckpt
         return policy

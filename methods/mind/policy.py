@@ -22,7 +22,8 @@ class MINDPolicy:
                  latent_mean: torch.Tensor, latent_std: torch.Tensor, cache: TokenCache,
                  guidance: float | None = None, sample_steps: int | None = None,
                  action_guidance: float | None = None, codec: ActionCodec | None = None,
-                 execute: int | None = None, temperature: float | None = None):  # fmt: skip
+                 execute: int | None = None, temperature: float | None = None,
+                 overlap: int | None = None):  # fmt: skip
         from methods.common.diffusion import Diffusion
 
         self.cfg, self.model, self.vae, self.norm = cfg, model.eval(), vae, norm
@@ -40,10 +41,14 @@ class MINDPolicy:
             cfg = self.cfg = replace(cfg, execute=int(execute))
         if temperature is not None:
             cfg = self.cfg = replace(cfg, temperature=float(temperature))
+        if overlap is not None:
+            cfg = self.cfg = replace(cfg, overlap=int(overlap))
         self.temperature = cfg.temperature
         self.history = cfg.history
         # the harness runs ``chunk`` actions per call: the first ``execute`` of ADiT's chunk
         self.chunk = cfg.execute or cfg.chunk
+        self.overlap = cfg.overlap
+        self._tail = None  # raw actions (B, overlap, 69) the last chunk planned past its executed ones
         self.codec = codec if codec is not None else ActionCodec("absolute", norm)
         self._b = 0
 
@@ -70,6 +75,7 @@ class MINDPolicy:
     @torch.inference_mode()
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)
+        self._tail = None
         self.gen = torch.Generator().manual_seed(int(seed))
         tokens, mask = self.cache.batch(texts)
         self.text_c = self.model.encode_text(tokens, mask, torch.ones(self._b, dtype=torch.bool))
@@ -101,12 +107,18 @@ class MINDPolicy:
                 (b, n, d), self.guidance, self.gen, temperature=self.temperature,
             )  # fmt: skip
             iip_u = iip_u if iip_u is not None else iip_c
+        now = np.asarray(state_history)[:, -1]
+        known = None
+        if self._tail is not None:  # re-encoded: a delta action is relative to the state it runs in
+            known = torch.from_numpy(self.codec.encode(self._tail, now))
         a, _, _ = self.diffusion.sample(
             lambda x, k, on: self.model.adit_forward(
                 x, k, self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
                 self._pick(iip_c, iip_u, on),
             ),
             (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
-            clip=self.codec.clip, temperature=self.temperature,
+            clip=self.codec.clip, temperature=self.temperature, known=known,
         )  # fmt: skip
-        return self.codec.decode(a[:, : self.chunk].numpy(), np.asarray(state_history)[:, -1])
+        if self.overlap:
+            self._tail = self.codec.decode(a[:, self.chunk : self.chunk + self.overlap].numpy(), now)
+        return self.codec.decode(a[:, : self.chunk].numpy(), now)
