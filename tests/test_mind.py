@@ -82,7 +82,9 @@ def test_inpainting_keeps_the_known_prefix_and_shows_it_to_the_denoiser():
         seen.append((int(k[0]), x.clone()))
         return x, x
 
-    x0, _, _ = d.sample(echo, (2, 4, 3), guidance=1.0, generator=torch.Generator().manual_seed(0), known=known)
+    x0, _, _ = d.sample(
+        echo, (2, 4, 3), guidance=1.0, generator=torch.Generator().manual_seed(0), known=known
+    )
     torch.testing.assert_close(x0[:, :1], known)
     # at the last pass (k = 0) the known positions are almost clean: sqrt(abar_0) known + small noise
     k_last, x_last = seen[-1]

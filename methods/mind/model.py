@@ -67,7 +67,9 @@ class MINDModel(nn.Module):
         self.state_proj = nn.Linear(STATE_DIM, w)
         self.state_pos = nn.Parameter(torch.randn(1, cfg.history, w) * 0.02)
         self.state_ada = (
-            nn.Sequential(nn.Linear(STATE_DIM, 2 * w), nn.SiLU(), nn.Linear(2 * w, w)) if cfg.state_adaln else None
+            nn.Sequential(nn.Linear(STATE_DIM, 2 * w), nn.SiLU(), nn.Linear(2 * w, w))
+            if cfg.state_adaln
+            else None
         )
         self.diffusion = Diffusion(cfg.train_steps, cfg.sample_steps)
 
