@@ -114,12 +114,15 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _torch_threads() -> None:
-    # both cores for one process's matrix products (torch's default may count only one)
+    # every core this process may run on for its matrix products (torch's default may count
+    # only one), unless OMP_NUM_THREADS says otherwise (several jobs sharing the cores)
     import os
 
     import torch
 
-    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+    cores = max(1, len(os.sched_getaffinity(0)))
+    want = os.environ.get("OMP_NUM_THREADS", "")
+    torch.set_num_threads(int(want) if want.isdigit() and int(want) > 0 else cores)
 
 
 def _train_evaluator(args: argparse.Namespace) -> int:

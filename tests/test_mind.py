@@ -208,6 +208,50 @@ def test_history_noise_perturbs_only_the_joint_stage(data, tmp_path):
         MINDConfig(**TINY, history_noise=-0.1)
 
 
+def test_extra_ema_decays_are_the_checkpoints_their_own_ema_decay_trains(data, tmp_path):
+    base = dict(TINY, iters=4, checkpoint_every=2, ema_decay=0.5)
+    both = MIND.train(data, MINDConfig(**base, ema_extra=[0.9]), tmp_path / "both", progress=False)
+    # stopped halfway and resumed, the extra average continues where it was
+    Trainer(data, MINDConfig(**base, ema_extra=[0.9]), tmp_path / "resumed", False, None).run(stop_after=2)
+    resumed = Trainer(data, MINDConfig(**base, ema_extra=[0.9]), tmp_path / "resumed", False, None).run()
+    alone = MIND.train(data, MINDConfig(**{**base, "ema_decay": 0.9}), tmp_path / "alone", progress=False)
+    a, b = torch.load(both, weights_only=False), torch.load(alone, weights_only=False)
+    extra = torch.load(both.parent / "model_ema0.9.pt", weights_only=False)
+    again = torch.load(resumed.parent / "model_ema0.9.pt", weights_only=False)
+    assert extra["config"] == b["config"] and extra["key"] == b["key"] and "ema_extra" not in a
+    for k in b["ema"]:
+        torch.testing.assert_close(extra["ema"][k], b["ema"][k], rtol=0, atol=0)
+        torch.testing.assert_close(again["ema"][k], b["ema"][k], rtol=0, atol=0)
+    assert any(not torch.equal(a["ema"][k], b["ema"][k]) for k in b["ema"])
+    assert MIND.load(both.parent / "model_ema0.9.pt").cfg.ema_decay == 0.9
+    for bad, msg in (
+        ([1.5], r"decays in \(0, 1\)"),
+        ([0.5], "repeats ema_decay 0.5"),
+        ("x", "a list of decays"),
+    ):
+        with pytest.raises(ValueError, match=msg):
+            MINDConfig(**base, ema_extra=bad)
+
+
+def test_family_sampling_draws_every_family_equally_often(data):
+    from methods.mind.train import Batches
+
+    cache = TokenCache(load_backbone("minilm"))
+    fam = data.episodes["family"]
+    draws = {}
+    for how in ("frames", "family"):
+        b = Batches(data, MINDConfig(**TINY, sampling=how), cache)
+        idx = b.draw(np.random.default_rng(0), 20000)
+        draws[how] = fam.loc[b.windows.win_episode[idx]].value_counts(normalize=True)
+        frames = fam.loc[b.windows.win_episode].value_counts(normalize=True)
+    assert len(frames) >= 2 and frames.max() > 1.4 * frames.min()  # the fixture's families differ
+    # about 500 draws per family: a share is within 0.005 of its expectation (4 sigma)
+    np.testing.assert_allclose(draws["frames"][frames.index], frames, atol=0.005)
+    np.testing.assert_allclose(draws["family"], 1 / len(frames), atol=0.005)
+    with pytest.raises(ValueError, match="sampling 'clip'"):
+        MINDConfig(**TINY, sampling="clip")
+
+
 def test_delta_actions_are_targets_minus_the_joint_angles_of_the_state(data):
     from methods.mind.actions import ActionCodec, fit_delta
     from methods.mind.train import Batches

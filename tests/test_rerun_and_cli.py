@@ -81,3 +81,25 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
 def test_sim_xml_prints_the_model(capsys):
     assert main(["sim", "xml"]) == 0
     assert capsys.readouterr().out.count("<position name=") == 69
+
+
+def test_torch_threads_are_the_usable_cores_unless_omp_num_threads_says(monkeypatch):
+    import os
+
+    import torch
+
+    from harness.cli import _torch_threads
+
+    before = torch.get_num_threads()
+    try:
+        monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+        _torch_threads()
+        assert torch.get_num_threads() == len(os.sched_getaffinity(0))
+        monkeypatch.setenv("OMP_NUM_THREADS", "1")
+        _torch_threads()
+        assert torch.get_num_threads() == 1
+        monkeypatch.setenv("OMP_NUM_THREADS", "many")  # not a count: every usable core
+        _torch_threads()
+        assert torch.get_num_threads() == len(os.sched_getaffinity(0))
+    finally:
+        torch.set_num_threads(before)

@@ -65,7 +65,17 @@ class MINDConfig:
     warmup: int = 1000
     grad_clip: float = 1.0
     ema_decay: float = 0.999
+    # further EMA decays tracked in the same training, each written next to the model as
+    # ``model_ema<decay>.pt``: the checkpoint that training with ``ema_decay = <decay>`` would
+    # give (the extra averages draw no random numbers), so one training compares several
+    # decays on the same weights' path. Ours; () = none.
+    ema_extra: tuple[float, ...] = ()
     include_noisy: bool = True  # PDP-style noisy-state / clean-action episodes
+    # how training windows are drawn: "frames" uniformly over every frame of the train split
+    # (families weigh by their frames), "family" a family uniformly, then a frame within it
+    # (short or scarce families, e.g. a one-foot hop at 1.6 % of the default frames, weigh as
+    # much as any other). Ours; the paper does not say.
+    sampling: str = "frames"
     # what ADiT diffuses (ours; the paper says "actions"): "absolute" PD targets scaled to
     # [-1, 1] by the data's range, or "delta": targets minus the current joint angles (read
     # from the last state of the history), z-scored. See methods/mind/README.md.
@@ -100,6 +110,13 @@ class MINDConfig:
             self.action_space in ("absolute", "delta"),
             f"action_space {self.action_space!r}: 'absolute' or 'delta'",
         )
+        need(self.sampling in ("frames", "family"), f"sampling {self.sampling!r}: 'frames' or 'family'")
+        try:
+            self.ema_extra = tuple(float(d) for d in self.ema_extra)
+        except (TypeError, ValueError):
+            need(False, f"ema_extra {self.ema_extra!r}: a list of decays")
+        need(all(0.0 < d < 1.0 for d in self.ema_extra), f"ema_extra {self.ema_extra}: decays in (0, 1)")
+        need(self.ema_decay not in self.ema_extra, f"ema_extra repeats ema_decay {self.ema_decay}")
         need(self.downsample in (1, 2, 4, 8), f"downsample {self.downsample}: 1, 2, 4 or 8")
         for name in ("history", "future", "hip_frames"):
             need(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +57,20 @@ class Batches:
             acts, now = self._raw([it["actions"] for it in some], [it["history"][-1] for it in some])
             self.delta = fit_delta(acts, now, data.stats)
         self.codec = ActionCodec(cfg.action_space, self.norm, data.stats, self.delta)
+        self.by_family = None
+        if cfg.sampling == "family":  # windows grouped by family: (order, first, count)
+            fam = data.episodes["family"].loc[self.windows.win_episode].to_numpy()
+            order = np.argsort(fam, kind="stable")
+            _, first, count = np.unique(fam[order], return_index=True, return_counts=True)
+            self.by_family = (order, first, count)
+
+    def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` window indices as ``cfg.sampling`` says (MINDConfig)."""
+        if self.by_family is None:
+            return rng.integers(len(self.windows), size=n)
+        order, first, count = self.by_family
+        f = rng.integers(len(count), size=n)
+        return order[first[f] + (rng.random(n) * count[f]).astype(np.int64)]
 
     def _raw(
         self, actions: list[torch.Tensor], states_now: list[torch.Tensor]
@@ -65,7 +80,7 @@ class Batches:
 
     def sample(self, rng: np.random.Generator, n: int, epoch: int) -> dict:
         self.windows.set_epoch(epoch)  # another caption draw per iteration
-        items = [self.windows[int(i)] for i in rng.integers(len(self.windows), size=n)]
+        items = [self.windows[int(i)] for i in self.draw(rng, n)]
         tokens, mask = self.cache.batch([it["text"] for it in items])
         out = {
             k: torch.stack([it[k] for it in items]) for k in ("history", "future", "actions", "action_mask")
@@ -110,6 +125,7 @@ class Trainer:
         )
         self.model = MINDModel(cfg, self.backbone.width)
         self.ema = EMA(self.model, cfg.ema_decay)
+        self.extra = {d: EMA(self.model, d) for d in cfg.ema_extra}
         self.opt = torch.optim.AdamW(
             self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, foreach=True
         )
@@ -136,6 +152,7 @@ class Trainer:
             "provenance": self.provenance,
             **({} if final else {
                 "model": self.model.state_dict(), "opt": self.opt.state_dict(),
+                "ema_extra": {d: e.model.state_dict() for d, e in self.extra.items()},
                 "vae_opt": self.vae_opt.state_dict() if self.vae_opt is not None else None,
             }),
         }  # fmt: skip
@@ -145,6 +162,17 @@ class Trainer:
         with atomic_path(path) as tmp:
             torch.save(self.state(final), tmp)
         return path
+
+    def _save_extra(self) -> None:
+        """``model_ema<d>.pt`` per extra decay: the final checkpoint as if trained with
+        ``ema_decay = d`` and no extras (same config and key otherwise)."""
+        final = self.state(final=True)
+        for d, e in self.extra.items():
+            cfg = replace(self.cfg, ema_decay=d, ema_extra=())
+            ckpt = {**final, "config": cfg.to_dict(), "key": {**self.key, "config": cfg.to_dict()},
+                    "ema": e.model.state_dict()}  # fmt: skip
+            with atomic_path(self.out / f"model_ema{d:g}.pt") as tmp:
+                torch.save(ckpt, tmp)
 
     def resume(self) -> bool:
         path = self.out / LAST
@@ -160,6 +188,8 @@ class Trainer:
             self.vae_opt.load_state_dict(ckpt["vae_opt"])
         self.model.load_state_dict(ckpt["model"])
         self.ema.model.load_state_dict(ckpt["ema"])
+        for d, e in self.extra.items():
+            e.model.load_state_dict(ckpt["ema_extra"][d])
         self.opt.load_state_dict(ckpt["opt"])
         self.latent_mean, self.latent_std = ckpt["latent_mean"], ckpt["latent_std"]
         self.stage, self.it, self.seconds, self.history = (
@@ -248,7 +278,8 @@ class Trainer:
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
             self.opt.step()
-            self.ema.update(self.model)
+            for e in (self.ema, *self.extra.values()):
+                e.update(self.model)
             self.it += 1
             self.seconds += time.perf_counter() - t0
             bar.update(1)
@@ -276,6 +307,7 @@ class Trainer:
         if self.it < self.cfg.iters:
             return None
         path = self.save(FINAL, final=True)
+        self._save_extra()
         (self.out / LAST).unlink(missing_ok=True)
         return path
 
