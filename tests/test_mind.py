@@ -243,7 +243,7 @@ def test_family_sampling_draws_every_family_equally_often(data):
         b = Batches(data, MINDConfig(**TINY, sampling=how), cache)
         idx = b.draw(np.random.default_rng(0), 20000)
         draws[how] = fam.loc[b.windows.win_episode[idx]].value_counts(normalize=True)
-        frames = fam.loc[b.windows.win_episode].value_counts(normalize=True)
+    frames = fam.loc[b.windows.win_episode].value_counts(normalize=True)  # the same windows either way
     assert len(frames) >= 2 and frames.max() > 1.4 * frames.min()  # the fixture's families differ
     # about 500 draws per family: a share is within 0.005 of its expectation (4 sigma)
     np.testing.assert_allclose(draws["frames"][frames.index], frames, atol=0.005)
