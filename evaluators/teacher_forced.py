@@ -31,14 +31,15 @@ LEGS = np.array([name.rsplit("_", 1)[0] in LEG_BODIES for name in sk.JOINT_NAMES
 
 def windows(data, split: str, n: int, history: int, chunk: int, seed: int) -> dict:
     """n random (history, actions) windows of successful clean episodes of ``split``:
-    history (n, history, 358), actions (n, chunk, 69), captions, families."""
+    history (n, history, 358), actions (n, chunk, 69), captions, families, frames (n,) (the
+    index in its episode of each window's newest state)."""
     eps = data.split_episodes(split, clean_only=True)
     eps = eps[eps["success"] & (eps["row_count"] > chunk)]
     if eps.empty:
         raise ValueError(f"{data.root}: no successful clean {split!r} episodes longer than {chunk} frames")
     rng = np.random.default_rng(seed)
     picks = eps.iloc[rng.integers(len(eps), size=n)]
-    hist, acts, caps, fams = [], [], [], []
+    hist, acts, caps, fams, frames = [], [], [], [], []
     for r in picks.itertuples():
         rows = data.episode_rows(r.episode_id)
         t = int(rng.integers(0, rows.stop - rows.start - chunk + 1))
@@ -47,7 +48,9 @@ def windows(data, split: str, n: int, history: int, chunk: int, seed: int) -> di
         acts.append(np.asarray(data.actions[rows.start + t : rows.start + t + chunk], np.float64))
         caps.append(str(r.captions[int(rng.integers(len(r.captions)))]))
         fams.append(r.family)
-    return {"history": np.stack(hist), "actions": np.stack(acts), "captions": caps, "families": fams}
+        frames.append(t)
+    return {"history": np.stack(hist), "actions": np.stack(acts), "captions": caps, "families": fams,
+            "frames": np.array(frames, np.int64)}  # fmt: skip
 
 
 def action_error(policy, win: dict, samples: int = 1, seed: int = 0) -> dict:
@@ -56,6 +59,8 @@ def action_error(policy, win: dict, samples: int = 1, seed: int = 0) -> dict:
     draws = []
     for s in range(samples):
         policy.begin(win["captions"], hist[:, -1], seed=seed + s)
+        if hasattr(policy, "frame"):  # a policy with a clock: each window's own frame
+            policy.frame = win["frames"].copy()
         draws.append(np.asarray(policy.act(hist), np.float64))
     pred = np.mean(draws, 0)
     c = min(pred.shape[1], win["actions"].shape[1])

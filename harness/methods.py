@@ -12,7 +12,10 @@ the rollout loop and the metrics. A plugin is a class with
 A ``Policy`` has ``history`` (states it wants, h) and ``chunk`` (actions it returns per
 call), and two methods: ``begin(texts, initial_states, seed)`` once per batch of episodes, then
 ``act(state_history) -> actions`` with state_history (B, h, 358) raw states, oldest first,
-and actions (B, chunk, 69) PD targets in radians.
+and actions (B, chunk, 69) PD targets in radians. A policy with a clock (MIND's
+``elapsed_time``) also has ``frame`` (B,) int: the index in its episode of the newest state
+of the next ``act``'s history. It counts it itself from ``begin``, as the rollout loop runs
+every returned action; tools that ask from other frames (teacher forcing, DAgger) set it.
 """
 
 from __future__ import annotations

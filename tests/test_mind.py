@@ -178,6 +178,8 @@ def test_policy_rolls_out_in_physics_deterministically(trained):
         {"action_space": "delta"},
         {"state_adaln": True},
         {"state_adaln": True, "text_cond": "adaln"},
+        {"elapsed_time": True},
+        {"elapsed_time": True, "use_iip": False},
     ],
 )
 def test_ablation_switches_train_and_act(data, tmp_path, switch):
@@ -192,6 +194,7 @@ def test_ablation_switches_train_and_act(data, tmp_path, switch):
     assert (policy.model.iip is None) == (switch.get("use_iip") is False)
     assert (policy.model.hip is None) == (switch.get("use_hip") is False)
     assert (policy.model.state_ada is not None) == bool(switch.get("state_adaln"))
+    assert (policy.model.clock is not None) == bool(switch.get("elapsed_time"))
 
 
 def test_history_noise_perturbs_only_the_joint_stage(data, tmp_path):
@@ -450,6 +453,57 @@ def test_execute_runs_the_head_of_the_same_chunk_and_replans_sooner(trained):
             MIND.load(trained, execute=bad)
     with pytest.raises(ValueError, match="execute 0"):
         MINDConfig(**{**TINY, "execute": 0})
+
+
+def test_elapsed_time_is_the_windows_frame_in_training_and_counted_by_the_policy(data, tmp_path):
+    from methods.mind.train import Batches
+
+    cfg = MINDConfig(**{**TINY, "iters": 2, "vae_iters": 2, "elapsed_time": True})
+    b = Batches(data, cfg, TokenCache(load_backbone("minilm")))
+    batch = b.sample(np.random.default_rng(0), 64, 0)
+    idx = b.draw(np.random.default_rng(0), 64)  # the windows that batch drew
+    np.testing.assert_array_equal(batch["frame"].numpy(), b.windows.win_t[idx])
+    assert batch["frame"].min() < cfg.history <= batch["frame"].max()  # padded and unpadded windows
+    policy = _lively(MIND.load(MIND.train(data, cfg, tmp_path, progress=False)))
+    hist = np.repeat(np.random.default_rng(0).normal(size=(2, 1, 358)), 16, axis=1)
+    texts = ["a person waves", "a person jumps"]
+    policy.begin(texts, hist[:, 0], seed=5)
+    assert policy.frame.tolist() == [0, 0]
+    at0 = policy.act(hist)
+    assert policy.frame.tolist() == [4, 4]
+    policy.begin(texts, hist[:, 0], seed=5)
+    policy.frame = np.array([0, 90])
+    later = policy.act(hist)
+    np.testing.assert_allclose(later[0], at0[0], atol=1e-6)  # same draw, same frame
+    assert np.abs(later[1] - at0[1]).max() > 1e-3  # same draw and history, 3 s later: the clock acts
+    (r,) = rollout(policy, [[Item("a person waves", 9, "c0", "f0")]], batch=1, seed=3, progress=False)
+    assert policy.frame.tolist() == [8]  # asked at frames 0 and 4, each time with the newest state
+    with pytest.raises(ValueError, match="frame index"):
+        policy.model.adit_forward(torch.zeros(1, 4, 69), torch.zeros(1, dtype=torch.long),
+                                  policy.text_c, torch.zeros(1, 16, 358), None, None)  # fmt: skip
+
+
+def test_teacher_forcing_tells_a_clocked_policy_each_windows_frame(tmp_path):
+    from evaluators.teacher_forced import action_error, windows
+
+    data = _acting_dataset(tmp_path / "physgt")
+    win = windows(data, "val", 32, 16, 4, seed=0)
+    seen = {}
+
+    class Clocked(_ExpertLookup):
+        frame = np.zeros(0, np.int64)
+
+        def act(self, state_history):
+            seen["frame"] = self.frame.copy()
+            return super().act(state_history)
+
+    assert action_error(Clocked(data), win)["rms_rad"] == 0.0
+    np.testing.assert_array_equal(seen["frame"], win["frames"])
+    h = win["history"]
+    for f, x in zip(win["frames"], h, strict=True):  # the FIFO padding says which frame it is
+        pad = max(0, 15 - int(f))
+        assert (x[:pad] == x[pad]).all() and (pad == 15 or not (x[pad + 1] == x[pad]).all())
+    assert win["frames"].min() < 15 < win["frames"].max()
 
 
 def test_overlap_continues_the_previous_chunks_unexecuted_actions(trained):

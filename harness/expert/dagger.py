@@ -78,5 +78,7 @@ class PolicyDriver:
         if not self._queue:
             hist = states[-self.history :]
             hist = [states[0]] * (self.history - len(hist)) + hist
+            if hasattr(self.policy, "frame"):  # a policy with a clock: asked from frame k
+                self.policy.frame = np.array([k], np.int64)
             self._queue = list(self.policy.act(np.asarray(hist, np.float32)[None])[0])
         return np.asarray(self._queue.pop(0), np.float64)

@@ -90,6 +90,14 @@ class MINDConfig:
     # ``width``-wide token (358 -> 128 at the cpu size). Ours; false = the paper's
     # cross-attention only. See methods/mind/README.md.
     state_adaln: bool = False
+    # IIP's and ADiT's adaptive norms also receive the elapsed time of the episode (the
+    # current frame index, sinusoidal features through an MLP). The paper is silent on how
+    # the policy knows where it is in HIP's whole-episode plan; from the history alone it
+    # cannot tell during a held pose (16 frames of a still lunge look alike whether it began
+    # 0.5 s or 1.5 s ago), so it must guess when to move on. Ours; false = the paper's
+    # (no clock). The policy counts the frames it has acted for since ``begin``. Measured
+    # with the cpu config: much better text matching, no fewer falls (methods/mind/README.md).
+    elapsed_time: bool = False
     checkpoint_every: int = 1000
     seed: int = 0
 

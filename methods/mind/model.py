@@ -11,6 +11,8 @@
 All conditions reach a module by cross-attention to one memory of tokens, each kind tagged
 with a learned type embedding; with ``text_cond = "adaln"`` the text is left out of the
 memories and its pooled vector joins the diffusion-step embedding in the adaptive norms.
+Two options of ours join it there too: ``state_adaln`` (ADiT: the newest state) and
+``elapsed_time`` (IIP and ADiT: the episode's frame index).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from torch import nn
 
 from harness.sim.state import ACTION_DIM, STATE_DIM
 from methods.common.diffusion import Diffusion
-from methods.common.dit import DiT
+from methods.common.dit import DiT, timestep_features
 from methods.common.text import TextAdapter
 from methods.mind.config import MINDConfig
 
@@ -71,6 +73,7 @@ class MINDModel(nn.Module):
             if cfg.state_adaln
             else None
         )
+        self.clock = nn.Sequential(nn.Linear(w, w), nn.SiLU(), nn.Linear(w, w)) if cfg.elapsed_time else None
         self.diffusion = Diffusion(cfg.train_steps, cfg.sample_steps)
 
     # ------------------------------------------------------------ conditioning
@@ -91,14 +94,23 @@ class MINDModel(nn.Module):
         mem, pad = self._memory(text, [])
         return self.hip(x, k, mem, pad, text[2])
 
-    def iip_forward(self, x, k, text, hist_latent, hip_hidden):
+    def _with_clock(self, cond, frame):
+        """The adaLN vector plus the elapsed-time embedding of ``frame`` (B,) (``elapsed_time``)."""
+        if self.clock is None:
+            return cond
+        if frame is None:
+            raise ValueError("elapsed_time: the frame index of the newest history state is needed")
+        now = self.clock(timestep_features(frame, self.cfg.width))
+        return now if cond is None else cond + now
+
+    def iip_forward(self, x, k, text, hist_latent, hip_hidden, frame=None):
         extra = [(self.hist_proj(hist_latent) + self.hist_pos, HIST)]
         if hip_hidden is not None:
             extra.append((hip_hidden, HIP))
         mem, pad = self._memory(text, extra)
-        return self.iip(x, k, mem, pad, text[2])
+        return self.iip(x, k, mem, pad, self._with_clock(text[2], frame))
 
-    def adit_forward(self, x, k, text, states, hip_hidden, iip_hidden):
+    def adit_forward(self, x, k, text, states, hip_hidden, iip_hidden, frame=None):
         extra = [(self.state_proj(states) + self.state_pos, STATES)]
         if hip_hidden is not None:
             extra.append((hip_hidden, HIP))
@@ -109,7 +121,7 @@ class MINDModel(nn.Module):
         if self.state_ada is not None:
             now = self.state_ada(states[:, -1])
             cond = now if cond is None else cond + now
-        return self.adit(x, k, mem, pad, cond)
+        return self.adit(x, k, mem, pad, self._with_clock(cond, frame))
 
     # ------------------------------------------------------------ training
     def _denoise_loss(self, fn, x0, *cond, weight=None, need_hidden=True):
@@ -130,7 +142,8 @@ class MINDModel(nn.Module):
     def losses(self, batch: dict) -> dict[str, torch.Tensor]:
         """batch: text_tokens (B, L, D), text_mask (B, L), text_on (B,), history (B, h, 358)
         z-scored, actions (B, chunk, 69) in [-1, 1], action_mask (B, chunk), and, with HIP /
-        IIP, hip_x0 (B, n_hip, d), iip_x0 (B, n_iip, d), hist_latent (B, n_hist, d)."""
+        IIP, hip_x0 (B, n_hip, d), iip_x0 (B, n_iip, d), hist_latent (B, n_hist, d); with
+        ``elapsed_time``, frame (B,) long: the index in its episode of the newest history state."""
         text = self.encode_text(batch["text_tokens"], batch["text_mask"], batch["text_on"])
         out = {}
         hip_hidden = iip_hidden = None
@@ -138,11 +151,11 @@ class MINDModel(nn.Module):
             out["hip"], hip_hidden = self._denoise_loss(self.hip_forward, batch["hip_x0"], text)
         if self.iip is not None:
             out["iip"], iip_hidden = self._denoise_loss(
-                self.iip_forward, batch["iip_x0"], text, batch["hist_latent"], hip_hidden
+                self.iip_forward, batch["iip_x0"], text, batch["hist_latent"], hip_hidden, batch.get("frame")
             )
         out["adit"], _ = self._denoise_loss(
             self.adit_forward, batch["actions"], text, batch["history"], hip_hidden, iip_hidden,
-            weight=batch["action_mask"].float(), need_hidden=False,
+            batch.get("frame"), weight=batch["action_mask"].float(), need_hidden=False,
         )  # fmt: skip
         out["total"] = sum(out.values())
         return out

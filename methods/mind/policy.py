@@ -51,6 +51,10 @@ class MINDPolicy:
         self._tail = None  # raw actions (B, overlap, 69) the last chunk planned past its executed ones
         self.codec = codec if codec is not None else ActionCodec("absolute", norm)
         self._b = 0
+        # per episode, the index of the newest history state at the next ``act`` (B,): 0 at
+        # ``begin``, then advanced by the actions each call returns (the rollout loop runs
+        # them all); tools that ask from other frames (teacher forcing, DAgger) set it
+        self.frame = np.zeros(0, np.int64)
 
     # the guided passes run the text and text-masked branches as one batch of 2B
     def _pick(self, c, u, on: torch.Tensor):
@@ -76,6 +80,7 @@ class MINDPolicy:
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)
         self._tail = None
+        self.frame = np.zeros(self._b, np.int64)
         self.gen = torch.Generator().manual_seed(int(seed))
         tokens, mask = self.cache.batch(texts)
         self.text_c = self.model.encode_text(tokens, mask, torch.ones(self._b, dtype=torch.bool))
@@ -96,13 +101,15 @@ class MINDPolicy:
     def act(self, state_history: np.ndarray) -> np.ndarray:
         b = self._b
         states = torch.from_numpy(np.asarray(self.norm.norm_state(state_history), np.float32))
+        frame = torch.from_numpy(np.asarray(self.frame, np.int64).copy())
         iip_c = iip_u = None
         if self.model.iip is not None:
             hist = self.intent(states)
             n, d = self.cfg.intent_tokens[1], self.model.iip.out.out_features
             _, iip_c, iip_u = self.diffusion.sample(
                 lambda x, k, on: self.model.iip_forward(
-                    x, k, self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on)
+                    x, k, self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on),
+                    self._rep(frame, on),
                 ),
                 (b, n, d), self.guidance, self.gen, temperature=self.temperature,
             )  # fmt: skip
@@ -114,11 +121,12 @@ class MINDPolicy:
         a, _, _ = self.diffusion.sample(
             lambda x, k, on: self.model.adit_forward(
                 x, k, self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
-                self._pick(iip_c, iip_u, on),
+                self._pick(iip_c, iip_u, on), self._rep(frame, on),
             ),
             (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
             clip=self.codec.clip, temperature=self.temperature, known=known,
         )  # fmt: skip
+        self.frame = np.asarray(self.frame, np.int64) + self.chunk
         if self.overlap:
             self._tail = self.codec.decode(a[:, self.chunk : self.chunk + self.overlap].numpy(), now)
         return self.codec.decode(a[:, : self.chunk].numpy(), now)

@@ -86,6 +86,7 @@ class Batches:
             k: torch.stack([it[k] for it in items]) for k in ("history", "future", "actions", "action_mask")
         }
         out["whole"] = self.whole[[self.whole_index[it["episode"]] for it in items]]
+        out["frame"] = torch.tensor([it["t"] for it in items], dtype=torch.long)
         if self.codec.space != "absolute":
             acts, now = self._raw([it["actions"] for it in items], [it["history"][-1] for it in items])
             out["actions"] = torch.from_numpy(self.codec.encode(acts, now))
@@ -266,6 +267,8 @@ class Trainer:
                 "text_on": torch.rand(cfg.batch) >= cfg.text_mask_prob,
                 "history": b["history"], "actions": b["actions"], "action_mask": b["action_mask"],
             }  # fmt: skip
+            if cfg.elapsed_time:
+                batch["frame"] = b["frame"]
             if cfg.use_hip:
                 batch["hip_x0"] = self._intent(b["whole"])
             if cfg.use_iip:
