@@ -48,6 +48,11 @@ class Memory:
         return torch.cat(self.tokens, 1), torch.cat(self.pads, 1)
 
 
+def _plus(cond: torch.Tensor | None, extra: torch.Tensor) -> torch.Tensor:
+    """An adaLN vector (or None: none yet) with one more embedding added."""
+    return extra if cond is None else cond + extra
+
+
 class MINDModel(nn.Module):
     def __init__(self, cfg: MINDConfig, text_dim: int):
         super().__init__()
@@ -100,8 +105,7 @@ class MINDModel(nn.Module):
             return cond
         if frame is None:
             raise ValueError("elapsed_time: the frame index of the newest history state is needed")
-        now = self.clock(timestep_features(frame, self.cfg.width))
-        return now if cond is None else cond + now
+        return _plus(cond, self.clock(timestep_features(frame, self.cfg.width)))
 
     def iip_forward(self, x, k, text, hist_latent, hip_hidden, frame=None):
         extra = [(self.hist_proj(hist_latent) + self.hist_pos, HIST)]
@@ -119,8 +123,7 @@ class MINDModel(nn.Module):
         mem, pad = self._memory(text, extra)
         cond = text[2]
         if self.state_ada is not None:
-            now = self.state_ada(states[:, -1])
-            cond = now if cond is None else cond + now
+            cond = _plus(cond, self.state_ada(states[:, -1]))
         return self.adit(x, k, mem, pad, self._with_clock(cond, frame))
 
     # ------------------------------------------------------------ training

@@ -68,6 +68,8 @@ class MINDPolicy:
         return tuple(self._pick(c, u, on) for c, u in zip(self.text_c, self.text_u, strict=True))
 
     def _rep(self, x, on):
+        if x is None:
+            return None
         return torch.cat([x, x]) if len(on) == 2 * self._b else x
 
     def intent(self, states: torch.Tensor) -> torch.Tensor:
@@ -101,7 +103,11 @@ class MINDPolicy:
     def act(self, state_history: np.ndarray) -> np.ndarray:
         b = self._b
         states = torch.from_numpy(np.asarray(self.norm.norm_state(state_history), np.float32))
-        frame = torch.from_numpy(np.asarray(self.frame, np.int64).copy())
+        frame = (
+            torch.from_numpy(np.asarray(self.frame, np.int64).copy())
+            if self.model.clock is not None
+            else None
+        )
         iip_c = iip_u = None
         if self.model.iip is not None:
             hist = self.intent(states)
