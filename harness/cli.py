@@ -44,7 +44,8 @@ def _sim_check(args: argparse.Namespace) -> int:
 
 
 def _summary_view(summary: dict) -> dict:
-    hidden = ("provenance", "family_names", "zmp_inside_by_family", "clips_by_family")
+    hidden = ("provenance", "family_names", "zmp_inside_by_family", "clips_by_family", "clips_by_split_and_family",
+              "max_hinge_speed_by_family")
     view = {k: v for k, v in summary.items() if k not in hidden}
     if "skipped" in view:
         view["skipped"] = {k: v for k, v in view["skipped"].items() if k != "items"}

@@ -9,9 +9,13 @@ depend on the number of workers), realises each one, and measures it.
 Splits are assigned per *canonical* parameter combination: the combination with its
 side (left/right) removed, so a clip, its mirror and its other-side twin always share
 a split, and no parameter combination appears in two splits. Within each family the
-canonical combinations are ordered by a hash and about 10% go to val and 10% to test
-(at least one each when the family has enough combinations; every family keeps
-training data).
+canonical combinations are ordered by a hash and taken for test, then for val, until
+each split holds ``max(min_split_clips, fraction x the family's clips)`` clips (mirrors
+counted), the last combination always staying in train. In the default library every
+family has at least 12 test and 12 val clips (tested), so no per-family figure rests on a
+handful of clips, and no family is a large share of the test split (split by counts of
+combinations instead, a family with two of them put half its clips in test). A small
+library gives its val and test splits what its combinations allow.
 """
 
 from __future__ import annotations
@@ -45,8 +49,10 @@ class LibraryConfig:
     mirror: bool = True  # add the left/right mirror of every clip on load
     min_captions: int = 3
     max_captions: int = 4
-    val_fraction: float = 0.1
-    test_fraction: float = 0.1
+    val_fraction: float = 0.08
+    test_fraction: float = 0.08
+    #: clips (mirrors counted) each family's val and test splits hold at least
+    min_split_clips: int = 12
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -83,16 +89,43 @@ def _hash_int(*parts) -> int:
     return int.from_bytes(hashlib.sha256("|".join(map(str, parts)).encode()).digest()[:8], "little")
 
 
-def assign_splits(cfg: LibraryConfig) -> dict[tuple[str, str], str]:
-    """(family, canonical combination) -> split."""
+def clips_per_combination(cfg: LibraryConfig) -> dict[str, list[tuple[dict, int]]]:
+    """family -> [(parameter combination, source clips)]: ``cfg.clips`` spread evenly over
+    the families, then over each family's combinations (so small families are not starved)."""
+    names = list(FAMILIES)
+    per_family = [
+        cfg.clips // len(names) + (1 if i < cfg.clips % len(names) else 0) for i in range(len(names))
+    ]
     out = {}
-    for name, fam in FAMILIES.items():
-        canon = sorted({canonical(p) for p in fam.combinations()}, key=lambda c: _hash_int("split", name, c))
-        n = len(canon)
-        n_test = max(1, round(cfg.test_fraction * n)) if n >= 2 else 0
-        n_val = max(1, round(cfg.val_fraction * n)) if n >= 3 else 0
-        for i, c in enumerate(canon):
-            out[(name, c)] = "test" if i < n_test else "val" if i < n_test + n_val else "train"
+    for name, n_fam in zip(names, per_family, strict=True):
+        combos = FAMILIES[name].combinations()
+        out[name] = [
+            (p, n_fam // len(combos) + (1 if ci < n_fam % len(combos) else 0)) for ci, p in enumerate(combos)
+        ]
+    return out
+
+
+def assign_splits(cfg: LibraryConfig) -> dict[tuple[str, str], str]:
+    """(family, canonical combination) -> split: in a per-family hash order, canonical
+    combinations go to test until it holds its target of clips, then to val, the rest to
+    train (see the module docstring)."""
+    mirror = 2 if cfg.mirror else 1
+    out = {}
+    for name, combos in clips_per_combination(cfg).items():
+        sizes: dict[str, int] = {}
+        for p, n in combos:
+            sizes[canonical(p)] = sizes.get(canonical(p), 0) + n * mirror
+        total = sum(sizes.values())
+        canon = sorted((c for c in sizes if sizes[c]), key=lambda c: _hash_int("split", name, c))
+        # the last combination always stays in train, so every family keeps training data
+        # (a small library gives its test and val splits what it can)
+        it = iter(canon[:-1])
+        for split, fraction in (("test", cfg.test_fraction), ("val", cfg.val_fraction)):
+            target, held = max(cfg.min_split_clips, math.ceil(fraction * total)), 0
+            while held < target and (c := next(it, None)) is not None:
+                out[(name, c)] = split
+                held += sizes[c]
+        out.update({(name, c): "train" for c in sizes if (name, c) not in out})
     return out
 
 
@@ -107,18 +140,12 @@ class _Job:
 
 
 def plan_jobs(cfg: LibraryConfig) -> list[_Job]:
-    """Every clip to generate: the clips are spread evenly over families, then over each
-    family's parameter combinations (so small families are not starved)."""
+    """Every clip to generate, family by family and combination by combination
+    (``clips_per_combination``)."""
     splits = assign_splits(cfg)
-    names = list(FAMILIES)
-    per_family = [
-        cfg.clips // len(names) + (1 if i < cfg.clips % len(names) else 0) for i in range(len(names))
-    ]
     jobs = []
-    for name, n_fam in zip(names, per_family, strict=True):
-        combos = FAMILIES[name].combinations()
-        for ci, p in enumerate(combos):
-            n = n_fam // len(combos) + (1 if ci < n_fam % len(combos) else 0)
+    for name, combos in clips_per_combination(cfg).items():
+        for p, n in combos:
             for v in range(n):
                 seed = _hash_int(cfg.seed, name, json.dumps(p, sort_keys=True), v)
                 jobs.append(
@@ -233,8 +260,17 @@ def summarise(clips: list[MotionClip], measures: list[dict], mirror: bool) -> di
             k: round(v["zmp_inside"] / max(v["zmp_frames"], 1), 4) for k, v in sorted(by_family.items())
         },
         "clips_by_family": {k: v["clips"] for k, v in sorted(by_family.items())},
+        "clips_by_split_and_family": _split_family_counts(clips, factor),
         "max_hinge_speed_by_family": {k: round(v["speed"], 2) for k, v in sorted(by_family.items())},
     }
+
+
+def _split_family_counts(clips: list[MotionClip], factor: int) -> dict[str, dict[str, int]]:
+    out: dict[str, dict[str, int]] = {}
+    for c in clips:
+        per = out.setdefault(c.split, {})
+        per[c.family] = per.get(c.family, 0) + factor
+    return {split: dict(sorted(out[split].items())) for split in ("train", "val", "test") if split in out}
 
 
 def build_procedural_library(

@@ -231,23 +231,28 @@ def jump_in_place(p, rng):
     return b
 
 
-@family("jump_forward", "locomotion", {"reps": (1, 2), "dist": ("short", "far")},
+_JUMP_DIST = {"short": 0.2, "medium": 0.275, "far": 0.35}  # m per jump
+_JUMP_DIST_WORDS = {"short": ("a little", "small"), "medium": ("a fair distance", "medium"),
+                    "far": ("a long way", "long")}  # fmt: skip
+
+
+@family("jump_forward", "locomotion", {"reps": (1, 2), "dist": ("short", "medium", "far")},
         lambda p: [
             "{s} jumps forward" + ("" if p["reps"] == 1 else " " + times_word(p["reps"])),
-            "{s} leaps ahead " + ("a little" if p["dist"] == "short" else "a long way") + " with both feet",
-            "{s} does a " + ("small" if p["dist"] == "short" else "long") + " forward jump" + ("" if p["reps"] == 1 else " twice"),
+            "{s} leaps ahead " + _JUMP_DIST_WORDS[p["dist"]][0] + " with both feet",
+            "{s} does a " + _JUMP_DIST_WORDS[p["dist"]][1] + " forward jump" + ("" if p["reps"] == 1 else " twice"),
             "{s} jumps forwards " + times_word(p["reps"]) + ", landing on both feet",
             "with both feet together, {s} jumps to the front",
         ], tempo=False)  # fmt: skip
 def jump_forward(p, rng):
     b = Builder(1.4 + p["reps"] * 1.7 + 1.0, rng)
-    d = (0.2 if p["dist"] == "short" else 0.35) * b.jitter(0.08)
+    d = _JUMP_DIST[p["dist"]] * b.jitter(0.08)
     for k in range(p["reps"]):
         b.jump(1.4 + k * 1.7, 0.3, forward=d)
     return b
 
 
-@family("hop_one_foot", "locomotion", {"side": ("L", "R"), "reps": (2, 3, 4)},
+@family("hop_one_foot", "locomotion", {"side": ("L", "R"), "reps": (2, 3, 4, 5, 6)},
         lambda p: [
             "{s} hops on their " + _word(p["side"]) + " foot " + times_word(p["reps"]),
             "{s} hops on the " + _word(p["side"]) + " leg",
@@ -693,18 +698,20 @@ def turn_then_walk(p, rng):
     return b
 
 
-@family("squat_then_jump", "composition", {"reps": (1, 2)},
+@family("squat_then_jump", "composition", {"reps": (1, 2, 3), "height": ("low", "high")},
         lambda p: [
-            "{s} squats down and then jumps up" + ("" if p["reps"] == 1 else " twice"),
-            "{s} crouches low before jumping in place",
-            "{s} does a squat followed by " + ("a jump" if p["reps"] == 1 else "two jumps"),
-            "from a squat, {s} springs up into the air",
+            "{s} squats down and then jumps up" + ("" if p["reps"] == 1 else " " + times_word(p["reps"])),
+            "{s} crouches low before jumping " + ("high " if p["height"] == "high" else "") + "in place",
+            "{s} does a squat followed by " + ("a" if p["reps"] == 1 else number_word(p["reps"])) + (" big" if p["height"] == "high" else " small") + " jump" + ("s" if p["reps"] > 1 else ""),
+            "from a squat, {s} springs " + ("high " if p["height"] == "high" else "") + "up into the air",
             "{s} bends the knees deeply, stands, and jumps " + times_word(p["reps"]),
         ], tempo=False)  # fmt: skip
 def squat_then_jump(p, rng):
     b = Builder(0.5 + 2.2 + 1.2 + p["reps"] * 1.6 + 0.9, rng)
     b.crouch(0.5, 2.5, 0.24, rise=0.9)
     b.bend(0.5, 2.5, trunk_pitch=0.4, pelvis_pitch=0.05, rise=0.9)
+    # the flights of jump_in_place's two heights
+    flight = 0.32 if p["height"] == "high" else 0.24
     for k in range(p["reps"]):
-        b.jump(3.6 + k * 1.6, 0.28)
+        b.jump(3.6 + k * 1.6, flight)
     return b
