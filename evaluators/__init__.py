@@ -1,2 +1,2 @@
 """Evaluators: physics metrics (physics.py) and T2M metrics with 95% CIs (t2m_metrics.py);
-the contrastive text-state evaluator follows (issue 5)."""
+the contrastive text-state evaluator follows."""

@@ -67,6 +67,9 @@ def _physics_summary(kin: Kinematics, trajectories, total: int, progress: bool) 
         "physics": out, "fall_rate": float(np.mean(fallen)) if fallen else 0.0, "rollouts": len(fallen),
         # where falls concentrate; "" is the family of rollouts that answer no library clip
         "fall_rate_by_family": {k: float(v) for k, v in by_family["fallen"].mean().items()},
+        # the n behind each family's figures
+        "rollouts_by_family": {k: int(v) for k, v in by_family.size().items()},
+        "falls_by_family": {k: int(v) for k, v in by_family["fallen"].sum().items()},
         # next to the falls, how far each family travels (over the rollouts that stayed up, so
         # that a fall's own motion is not travel): standing still does not fall
         "root_speed_by_family": {
@@ -145,6 +148,16 @@ def markdown(name: str, summary: dict) -> str:
         v = summary["physics"][k]
         lines.append(f"| {k} | {v['mean']:.4f} | {v['ci']:.4f} |")
     lines.append(f"| fall rate | {summary['fall_rate']:.4f} | |")
+    if summary.get("protocol"):
+        p = summary["protocol"]
+        lines += ["", f"Protocol: {p['name']} ({p['reps']} replications"
+                  + (f", MModality {p['mm_texts']} texts x {p['mm_gens']} generations" if p["mm_texts"] else "")
+                  + ("; the paper's" if p["name"] == "paper" else "; not the paper's 20 replications") + ")."]  # fmt: skip
+    if summary.get("falls_by_family"):
+        lines += ["", "| family | rollouts | falls | fall rate |", "|---|---|---|---|"]
+        for fam, n in summary["rollouts_by_family"].items():
+            f = summary["falls_by_family"][fam]
+            lines.append(f"| {fam or '(none)'} | {n} | {f} | {f / n:.3f} |")
     if summary.get("comparable") is False:
         lines += [
             "",

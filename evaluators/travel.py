@@ -4,7 +4,7 @@ A fall rate alone rewards standing still. This compares the root speed by family
 (``root_speed_by_family`` in its ``summary.json``: the rollouts that stayed up) with that of
 Phys-GT on the same split (``harness eval --physgt DATA --split S``), and averages the
 ratio over the library's locomotion families (``kind == "locomotion"`` in
-``harness.motion.procedural.families``, the families issue 4's locomotion bar names).
+``harness.motion.procedural.families``).
 """
 
 from __future__ import annotations

@@ -1,13 +1,24 @@
-"""``harness train``, ``harness run`` and ``harness replay``: the commands behind the CLI."""
+"""``harness train``, ``harness run`` and ``harness replay``: their options, parsers and the
+commands behind them."""
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from harness.cli_args import (
+    non_negative_float,
+    non_negative_int,
+    parse_sets,
+    positive_int,
+    print_json,
+    torch_threads,
+)
 from harness.io import write_json_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,27 +52,47 @@ def default_checkpoint(method: str, config: str = "cpu") -> Path | None:
     return _first_existing(Path(f"runs/{method}/{config}/model.pt"), SHIPPED / method / config / "model.pt")
 
 
-def run_train(method: str, config: str, data_dir: str, out: str | None, sets: dict, progress: bool = True,
-              stop_after: int | None = None) -> dict:  # fmt: skip
-    from dataclasses import asdict
+@dataclass(frozen=True)
+class TrainOptions:
+    """What ``harness train`` is asked to do."""
 
+    method: str = "mind"
+    config: str = "cpu"
+    data: str = "runs/physgt"
+    out: str | None = None  # default runs/<method>/<config>
+    sets: dict = field(default_factory=dict)
+    progress: bool = True
+    stop_after: int | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> TrainOptions:
+        return cls(args.method, args.config, args.data, args.out, parse_sets(args.set), not args.quiet,
+                   args.stop_after)  # fmt: skip
+
+    @property
+    def out_dir(self) -> Path:
+        return Path(self.out or f"runs/{self.method}/{Path(self.config).stem}")
+
+
+def run_train(opts: TrainOptions) -> dict:
     from harness.config import load
     from harness.data.episodes import load_dataset
     from harness.methods import load_method
     from harness.provenance import provenance
 
-    cls = load_method(method)
-    path = config_path(method, config)
-    cfg = load(cls.config_class, path, sets)
-    data = load_dataset(data_dir)
-    out_dir = Path(out or f"runs/{method}/{Path(config).stem}")
-    prov = provenance({"method": method, "config_file": str(path), "config": asdict(cfg), "data": str(data_dir)},
+    cls = load_method(opts.method)
+    path = config_path(opts.method, opts.config)
+    cfg = load(cls.config_class, path, opts.sets)
+    data = load_dataset(opts.data)
+    out_dir = opts.out_dir
+    prov = provenance({"method": opts.method, "config_file": str(path), "config": asdict(cfg), "data": str(opts.data)},
                       data.data_hash, getattr(cfg, "seed", None))  # fmt: skip
     t0 = time.perf_counter()
-    ckpt = cls.train(data, cfg, out_dir, progress=progress, provenance=prov, stop_after=stop_after)
+    ckpt = cls.train(data, cfg, out_dir, progress=opts.progress, provenance=prov, stop_after=opts.stop_after)
     summary = {
-        "method": method, "checkpoint": str(ckpt) if ckpt else None, "finished": ckpt is not None, "config": asdict(cfg), "data_hash": data.data_hash,
-        "wall_seconds_this_run": time.perf_counter() - t0, "provenance": prov,
+        "method": opts.method, "checkpoint": str(ckpt) if ckpt else None, "finished": ckpt is not None,
+        "config": asdict(cfg), "data_hash": data.data_hash, "wall_seconds_this_run": time.perf_counter() - t0,
+        "provenance": prov,
     }  # fmt: skip
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
@@ -98,14 +129,95 @@ def val_items(ev, data_dir: str) -> tuple[list[dict], np.ndarray]:
     return items, ev.embed_motions(states)
 
 
-def run_method(
-    method: str, ckpt: str | None, out: str, reps: int = 5, evaluator: str | None = None,
-    guidance: float | None = None, batch: int = 64, seed: int = 0, max_items: int | None = None,
-    mm_texts: int = 0, mm_gens: int = 30, rrd_rollouts: int = 16, progress: bool = True,
-    action_guidance: float | None = None, split: str = "test", data: str = "runs/physgt",
-    sample_steps: int | None = None, execute: int | None = None, temperature: float | None = None,
-    overlap: int | None = None,
-) -> dict:  # fmt: skip
+@dataclass(frozen=True)
+class Protocol:
+    """How many rollouts ``harness run`` makes: replications of every caption (each one row of
+    the T2M table's mean and interval) and the MModality set."""
+
+    name: str
+    reps: int
+    mm_texts: int
+    mm_gens: int
+    description: str
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "reps": self.reps, "mm_texts": self.mm_texts, "mm_gens": self.mm_gens}
+
+
+#: ``quick`` is the default: two replications of every test caption, a tenth of the paper's
+#: rollouts (its intervals come from 2 replications, so they are wide). ``paper`` is the
+#: HumanML3D protocol the paper follows: 20 replications and MModality over 100 texts x 30
+#: generations.
+PROTOCOLS = {
+    "quick": Protocol("quick", 2, 0, 30, "2 replications, no MModality (default)"),
+    "paper": Protocol("paper", 20, 100, 30, "20 replications, MModality 100 texts x 30 generations"),
+}
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What ``harness run`` is asked to do. ``reps``, ``mm_texts`` and ``mm_gens`` None take the
+    protocol's; the sampling settings None take the checkpoint config's."""
+
+    method: str = "mind"
+    ckpt: str | None = None
+    out: str | None = None  # default runs/run/<method>
+    protocol: str = "quick"
+    reps: int | None = None
+    evaluator: str | None = None
+    guidance: float | None = None
+    action_guidance: float | None = None
+    sample_steps: int | None = None
+    execute: int | None = None
+    temperature: float | None = None
+    overlap: int | None = None
+    batch: int = 128
+    seed: int = 0
+    max_items: int | None = None
+    mm_texts: int | None = None
+    mm_gens: int | None = None
+    split: str = "test"
+    data: str = "runs/physgt"
+    rrd_rollouts: int = 16
+    progress: bool = True
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> RunOptions:
+        return cls(
+            method=args.method, ckpt=args.ckpt, out=args.out, protocol=args.protocol, reps=args.reps,
+            evaluator=args.evaluator, guidance=args.guidance, action_guidance=args.action_guidance,
+            sample_steps=args.sample_steps, execute=args.execute, temperature=args.temperature,
+            overlap=args.overlap, batch=args.batch, seed=args.seed, max_items=args.max_items,
+            mm_texts=args.mm_texts, mm_gens=args.mm_gens, split=args.split, data=args.data,
+            progress=not args.quiet,
+        )  # fmt: skip
+
+    @property
+    def out_dir(self) -> Path:
+        return Path(self.out or f"runs/run/{self.method}")
+
+    def resolved_protocol(self) -> Protocol:
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"--protocol {self.protocol!r}: one of {', '.join(PROTOCOLS)}")
+        base = PROTOCOLS[self.protocol]
+        reps = base.reps if self.reps is None else self.reps
+        mm_texts = base.mm_texts if self.mm_texts is None else self.mm_texts
+        mm_gens = base.mm_gens if self.mm_gens is None else self.mm_gens
+        if (reps, mm_texts, mm_gens) == (base.reps, base.mm_texts, base.mm_gens):
+            return base
+        return Protocol(f"{base.name} (modified)", reps, mm_texts, mm_gens, "")
+
+    def sampling(self) -> dict:
+        """The method-specific inference settings that were given (a method without them
+        still loads when they are not)."""
+        given = {
+            "action_guidance": self.action_guidance, "sample_steps": self.sample_steps, "execute": self.execute,
+            "temperature": self.temperature, "overlap": self.overlap,
+        }  # fmt: skip
+        return {k: v for k, v in given.items() if v is not None}
+
+
+def run_method(opts: RunOptions) -> dict:
     """Roll out the test captions (or, with ``split="val"``, the validation captions of
     ``data``) from the neutral pose, save the rollouts, evaluate them, and write
     OUT/summary.json, OUT/metrics.md and OUT/rollouts.rrd."""
@@ -117,74 +229,69 @@ def run_method(
     from harness.rollout.replay import log_rollout_set
     from harness.rollout.store import load_rollouts, write_rollouts
 
-    if reps < 1:
-        raise ValueError(f"--reps must be >= 1, got {reps}")
-    if split not in ("test", "val"):
-        raise ValueError(f"--split {split!r}: 'test' or 'val'")
-    for flag, w in (("--guidance", guidance), ("--action-guidance", action_guidance)):
+    protocol = opts.resolved_protocol()
+    if protocol.reps < 1:
+        raise ValueError(f"--reps must be >= 1, got {protocol.reps}")
+    if protocol.mm_texts < 0:
+        raise ValueError(f"--mm-texts must be >= 0, got {protocol.mm_texts}")
+    if opts.split not in ("test", "val"):
+        raise ValueError(f"--split {opts.split!r}: 'test' or 'val'")
+    for flag, w in (("--guidance", opts.guidance), ("--action-guidance", opts.action_guidance)):
         if w is not None and w < 0:
             raise ValueError(f"{flag} {w}: a guidance scale must be >= 0 (0 masks the text, 1 is unguided)")
     t0 = time.perf_counter()
+    method = opts.method
     cls = load_method(method)
-    ckpt_path = Path(ckpt) if ckpt else default_checkpoint(method)
+    ckpt_path = Path(opts.ckpt) if opts.ckpt else default_checkpoint(method)
     if ckpt_path is None:
         raise ValueError(
             f"no {method} checkpoint: pass --ckpt, or train one with `harness train --method {method}`"
         )
     found = default_evaluator()
-    ev_dir = Path(evaluator) if evaluator else (found.parent if found else None)
+    ev_dir = Path(opts.evaluator) if opts.evaluator else (found.parent if found else None)
     if ev_dir is None:
         raise ValueError("no evaluator: pass --evaluator, or train one with `harness train-evaluator`")
-    # method-specific inference settings are passed only when given, so a method without them still loads
-    extra = {
-        k: v
-        for k, v in (
-            ("action_guidance", action_guidance),
-            ("sample_steps", sample_steps),
-            ("execute", execute),
-            ("temperature", temperature),
-            ("overlap", overlap),
-        )
-        if v is not None
-    }
+    extra = opts.sampling()
     unsupported = sorted(set(extra) - set(inspect.signature(cls.load).parameters))
     if unsupported:
         raise ValueError(f"method {method} has no {', '.join(unsupported)} setting")
-    policy = cls.load(ckpt_path, guidance=guidance, **extra)
+    policy = cls.load(ckpt_path, guidance=opts.guidance, **extra)
     ev = Evaluator.load(ev_dir)
     reference = None
-    if split == "val":
-        items, reference = val_items(ev, data)
+    if opts.split == "val":
+        items, reference = val_items(ev, opts.data)
     else:
         items = ev.test_items()
-    if max_items is not None and max_items < len(items):
-        keep = np.sort(np.random.default_rng([seed, 5]).choice(len(items), max_items, replace=False))
-        items = [items[i] for i in keep]
-    prov = provenance(
-        {"method": method, "checkpoint": str(ckpt_path), "evaluator": str(ev_dir), "reps": reps, "guidance": guidance,
-         "action_guidance": action_guidance, "sample_steps": sample_steps, "execute": execute, "temperature": temperature, "overlap": overlap, "split": split, "data": data if split == "val" else None,
-         "batch": batch, "max_items": max_items, "mm_texts": mm_texts, "mm_gens": mm_gens},
-        policy.checkpoint.get("data_hash"), seed,
-    )  # fmt: skip
-    rolls = rollout(policy, _caption_draws(items, reps, seed), batch=batch, seed=seed, progress=progress)
-    if mm_texts > 0:
-        pick = np.random.default_rng([seed, 11]).choice(len(items), min(mm_texts, len(items)), replace=False)
-        chosen = _caption_draws([items[i] for i in np.sort(pick)], 1, seed + 1)[0]
-        rolls += rollout(
-            policy, [chosen] * mm_gens, batch=batch, seed=seed, group="mmodality", progress=progress
+    if opts.max_items is not None and opts.max_items < len(items):
+        keep = np.sort(
+            np.random.default_rng([opts.seed, 5]).choice(len(items), opts.max_items, replace=False)
         )
-    out_dir = Path(out)
+        items = [items[i] for i in keep]
+    recorded = {k: v for k, v in asdict(opts).items() if k not in ("progress", "rrd_rollouts")}
+    recorded.update(checkpoint=str(ckpt_path), evaluator=str(ev_dir), protocol=protocol.to_dict(),
+                    data=opts.data if opts.split == "val" else None)  # fmt: skip
+    prov = provenance(recorded, policy.checkpoint.get("data_hash"), opts.seed)
+    rolls = rollout(policy, _caption_draws(items, protocol.reps, opts.seed), batch=opts.batch, seed=opts.seed,
+                    progress=opts.progress)  # fmt: skip
+    if protocol.mm_texts > 0:
+        pick = np.random.default_rng([opts.seed, 11]).choice(len(items), min(protocol.mm_texts, len(items)),
+                                                              replace=False)  # fmt: skip
+        chosen = _caption_draws([items[i] for i in np.sort(pick)], 1, opts.seed + 1)[0]
+        rolls += rollout(policy, [chosen] * protocol.mm_gens, batch=opts.batch, seed=opts.seed, group="mmodality",
+                         progress=opts.progress)  # fmt: skip
+    out_dir = opts.out_dir
     write_rollouts(out_dir, rolls, {
         "method": method, "checkpoint": str(ckpt_path), "config": policy.checkpoint.get("config"),
         "data_hash": policy.checkpoint.get("data_hash"), "guidance": policy.guidance, "provenance": prov,
-        "split": split,
+        "split": opts.split, "protocol": protocol.to_dict(),
     })  # fmt: skip
     rollout_seconds = time.perf_counter() - t0
-    summary = run_eval(out_dir, ev_dir, out_dir, seed, progress, reference=reference)
+    summary = run_eval(out_dir, ev_dir, out_dir, opts.seed, opts.progress, reference=reference,
+                       protocol=protocol.to_dict())  # fmt: skip
     summary["rrd"] = str(
-        log_rollout_set(load_rollouts(out_dir), out_dir / "rollouts.rrd", limit=rrd_rollouts)
+        log_rollout_set(load_rollouts(out_dir), out_dir / "rollouts.rrd", limit=opts.rrd_rollouts)
     )
-    summary["split"] = split
+    summary["split"] = opts.split
     summary["guidance"] = policy.guidance
     summary["action_guidance"] = getattr(policy, "action_guidance", policy.guidance)
     summary["sample_steps"] = getattr(policy, "sample_steps", None)
@@ -204,3 +311,126 @@ def run_replay(rollouts: str, out: str, limit: int, rep: int, group: str) -> Pat
     from harness.rollout.store import load_rollouts
 
     return log_rollout_set(load_rollouts(rollouts), out, limit=limit, group=group, rep=rep)
+
+
+def _train_main(args: argparse.Namespace) -> int:
+    torch_threads()
+    summary = run_train(TrainOptions.from_args(args))
+    print_json(summary, ("method", "checkpoint", "data_hash", "wall_seconds_this_run"))
+    return 0
+
+
+def _run_main(args: argparse.Namespace) -> int:
+    torch_threads()
+    summary = run_method(RunOptions.from_args(args))
+    print_json(summary, ("method", "protocol", "metrics", "physics", "fall_rate", "rrd", "wall_seconds"))
+    return 0
+
+
+def _replay_main(args: argparse.Namespace) -> int:
+    print(run_replay(args.rollouts, args.out, args.limit, args.rep, args.group))
+    return 0
+
+
+def add_parsers(sub) -> None:
+    tr = sub.add_parser(
+        "train",
+        help="train a method (behaviour cloning on the Phys-GT dataset)",
+        description="Train a method plugin (entry-point group harness.methods) with a config from "
+        "configs/<method>/<name>.toml (or a TOML path) and --set overrides. Checkpoints go to OUT "
+        "(default runs/<method>/<config>); an interrupted run resumes from OUT/last.pt.",
+    )
+    tr.add_argument("--method", default="mind", help="method name (default mind)")
+    tr.add_argument("--config", default="cpu", help="cpu | paper | FILE.toml (default cpu)")
+    tr.add_argument("--data", default="runs/physgt", metavar="DIR", help="dataset (default runs/physgt)")
+    tr.add_argument("--out", metavar="DIR", help="checkpoint directory (default runs/<method>/<config>)")
+    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="config override (repeatable)")
+    tr.add_argument(
+        "--stop-after", type=positive_int, metavar="N",
+        help="stop at joint iteration N with a resume point (preemptible jobs); rerun to continue",
+    )  # fmt: skip
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_train_main)
+
+    run = sub.add_parser(
+        "run",
+        help="roll out a trained method on the test captions and compute every metric",
+        description="Every Phys-GT test episode's caption (one drawn per replication) is rolled out "
+        "in physics from the neutral standing pose for the length of its clip. Writes OUT/rollouts "
+        "(states, body positions, qpos, table), OUT/summary.json (method, protocol, metrics with mean "
+        "and 95% CI, physics, fall_rate with falls and rollouts by family, rrd), OUT/metrics.md and "
+        "OUT/rollouts.rrd (rerun, with captions). Without --ckpt / --evaluator it uses runs/<method>/cpu "
+        "and runs/evaluator, else the small checkpoints shipped in checkpoints/. Protocols: "
+        + "; ".join(f"{p.name}: {p.description}" for p in PROTOCOLS.values()) + ".",
+    )  # fmt: skip
+    run.add_argument("--method", default="mind", help="method name (default mind)")
+    run.add_argument("--ckpt", metavar="PATH", help="checkpoint (model.pt or its directory)")
+    run.add_argument("--evaluator", metavar="DIR3", help="trained evaluator directory")
+    run.add_argument("--out", metavar="DIR", help="output directory (default runs/run/<method>)")
+    run.add_argument(
+        "--protocol", choices=tuple(PROTOCOLS), default="quick",
+        help="quick (default): 2 replications; paper: the paper's 20 replications and MModality",
+    )  # fmt: skip
+    run.add_argument(
+        "--reps",
+        type=positive_int,
+        help="replications for the CIs (default: the protocol's, quick 2, paper 20)",
+    )
+    run.add_argument(
+        "--guidance", type=float,
+        help="classifier-free guidance scale (default: the config's); 0 masks the text everywhere",
+    )  # fmt: skip
+    run.add_argument(
+        "--action-guidance", type=float, metavar="W",
+        help="guidance scale of the action model only, where a method has one (MIND's ADiT; default: "
+        "the config's action_guidance, else --guidance)",
+    )  # fmt: skip
+    run.add_argument(
+        "--sample-steps", type=positive_int, metavar="N",
+        help="diffusion sampling (DDIM) steps, where a method has them (default: the config's)",
+    )  # fmt: skip
+    run.add_argument(
+        "--execute", type=positive_int, metavar="N",
+        help="actions of each predicted chunk executed before the policy is asked again, where a "
+        "method predicts chunks (MIND; default: the config's, else the whole chunk)",
+    )  # fmt: skip
+    run.add_argument(
+        "--overlap", type=non_negative_int, metavar="N",
+        help="leading actions of each new chunk fixed to those the previous chunk predicted but did not "
+        "execute, the rest sampled to agree with them (MIND, inpainting; needs --execute + N <= chunk; "
+        "default: the config's, 0 = independent chunks)",
+    )  # fmt: skip
+    run.add_argument(
+        "--temperature", type=non_negative_float, metavar="T",
+        help="std of the noise diffusion sampling starts from, where a method samples by diffusion "
+        "(MIND; default: the config's, 1 = the trained distribution; 0 = deterministic)",
+    )  # fmt: skip
+    run.add_argument(
+        "--split", choices=("test", "val"), default="test",
+        help="test: the evaluator's Phys-GT test captions (the reported numbers); val: the validation "
+        "captions of --data, with their Phys-GT as the FID reference, for choosing settings",
+    )  # fmt: skip
+    run.add_argument(
+        "--data", default="runs/physgt", metavar="DIR",
+        help="dataset of a --split val run (default runs/physgt; must be the evaluator's)",
+    )  # fmt: skip
+    run.add_argument("--batch", type=positive_int, default=128, help="parallel environments (default 128)")
+    run.add_argument("--seed", type=int, default=0, help="seed of captions and sampling (default 0)")
+    run.add_argument("--max-items", type=positive_int, metavar="N", help="only N test captions (quick runs)")
+    run.add_argument(
+        "--mm-texts", type=non_negative_int, metavar="N",
+        help="MModality texts (default: the protocol's, quick 0 = skip, paper 100)",
+    )  # fmt: skip
+    run.add_argument(
+        "--mm-gens", type=positive_int, metavar="N", help="generations per MModality text (default 30)"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run_main)
+
+    rp = sub.add_parser("replay", help="write saved rollouts to a rerun recording with their captions")
+    rp.add_argument("--rollouts", required=True, metavar="DIR", help="rollout directory")
+    rp.add_argument("--out", required=True, metavar="FILE.rrd", help="recording to write")
+    rp.add_argument("--limit", type=positive_int, default=16, help="rollouts side by side (default 16)")
+    rp.add_argument("--rep", type=int, default=0, help="which replication (default 0)")
+    rp.add_argument("--group", default="main", choices=("main", "mmodality"), help="rollout group")
+    rp.set_defaults(func=_replay_main)

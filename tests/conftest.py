@@ -1,3 +1,10 @@
+import os
+
+# before MuJoCo is imported (it picks its OpenGL backend then): offscreen rendering needs EGL
+# on a machine without a display
+if "DISPLAY" not in os.environ:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
 import numpy as np
 import pytest
 

@@ -195,3 +195,21 @@ def test_reachable_flights_lower_a_whole_arc_only_where_the_legs_fall_short():
     assert np.abs(np.diff(out - com_z, 3)).max() < 0.004  # blended in and out smoothly (a step: 0.06)
     drop[41] = REACH_TOL / 2
     assert np.array_equal(reachable_flights(com_z, flight, drop), com_z)
+
+
+def test_every_family_has_at_least_twelve_val_and_test_clips():
+    """The default library's val and test splits are filled by clip counts (mirrors counted),
+    so no per-family figure rests on a handful of clips and no family dominates the test split."""
+    from collections import Counter
+
+    cfg = LibraryConfig()
+    counts = Counter((j.family, j.split) for j in plan_jobs(cfg))
+    for family in FAMILIES:
+        for split in ("val", "test"):
+            assert 2 * counts[(family, split)] >= cfg.min_split_clips, (family, split)
+        # and training keeps about half of every family or more (touch the toes, with four
+        # parameter combinations, keeps two of them: 49 %)
+        total = sum(counts[(family, s)] for s in ("train", "val", "test"))
+        assert counts[(family, "train")] >= 0.45 * total, family
+    test_sizes = [2 * counts[(f, "test")] for f in FAMILIES]
+    assert max(test_sizes) <= 3 * min(test_sizes)

@@ -88,7 +88,7 @@ def test_torch_threads_are_the_usable_cores_unless_omp_num_threads_says(monkeypa
 
     import torch
 
-    from harness.cli import _torch_threads
+    from harness.cli_args import torch_threads as _torch_threads
 
     before = torch.get_num_threads()
     try:

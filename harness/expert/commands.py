@@ -1,12 +1,20 @@
-"""``harness collect``: the command behind the CLI (arguments checked here)."""
+"""``harness collect``: its options, parser and the command behind it (arguments checked here)."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from harness.cli_args import parse_sets, positive_int, print_json
 from harness.io import write_json_atomic
+
+if TYPE_CHECKING:
+    from harness.expert.collect import CollectConfig
 
 #: the job an interrupted collection belongs to (motion library hash and collect config)
 JOB_FILE = "collect_job.json"
@@ -39,69 +47,120 @@ def select_clips(clips, families=None, per_family=None, split=None, where="the l
     return [c for i, c in enumerate(pool) if i in keep]
 
 
-def run_collect(
-    motions: str | Path, out: str | Path, workers: int = 2, noisy: int = 2, noise_std: float = 0.01, seed: int = 0,
-    expert: str = "id_tracker", expert_config: dict | None = None, limit: int | None = None, progress: bool = True,
-    families: list[str] | None = None, per_family: int | None = None, split: str | None = None,
-    retries: list[dict] | None = None, rewind: int | None = None, max_attempts: int | None = None,
-    dagger_checkpoints: list[str | Path] | None = None, dagger_method: str = "mind",
-    dagger_share: float = 0.25, dagger_segment: int = 8, dagger_max_attempts: int = 4,
-    dagger_keep_prefix: int = 0, base: str | Path | None = None,
-) -> dict:  # fmt: skip
-    """Collect (or resume) a dataset. ``retries`` None takes the expert's ``default_retries``;
-    ``rewind`` / ``max_attempts`` None the expert's ``default_search`` (without retries: 0).
-    ``base``: a finished collection of the same job but fewer DAgger rounds, whose episodes
-    are linked in instead of collected again (``link_base``)."""
-    from harness.data.episodes import load_dataset
-    from harness.expert.base import default_retries, default_search, load_expert
-    from harness.expert.collect import CollectConfig, collect, episode_plan, summarise
-    from harness.motion.store import load_library, verify_library
-    from harness.provenance import package_versions, provenance
-    from harness.sim.model import SimConfig, build_model
+@dataclass(frozen=True)
+class CollectOptions:
+    """What ``harness collect`` is asked to do (the CLI's flags, typed). ``retries`` None
+    takes the expert's ``default_retries`` (``()``: one attempt per episode); ``rewind`` /
+    ``max_attempts`` None the expert's ``default_search`` (without retries: 0)."""
 
-    if noisy < 0:
-        raise ValueError(f"--noisy must be >= 0, got {noisy}")
-    if noise_std < 0:
-        raise ValueError(f"--noise-std must be >= 0, got {noise_std}")
+    motions: str
+    out: str
+    workers: int = 2
+    noisy: int = 2
+    noise_std: float = 0.01
+    seed: int = 0
+    expert: str = "id_tracker"
+    expert_config: dict = field(default_factory=dict)
+    limit: int | None = None
+    progress: bool = True
+    families: tuple[str, ...] | None = None
+    per_family: int | None = None
+    split: str | None = None
+    retries: tuple[dict, ...] | None = None
+    rewind: int | None = None
+    max_attempts: int | None = None
+    dagger_checkpoints: tuple[str, ...] = ()
+    dagger_method: str = "mind"
+    dagger_share: float = 0.25
+    dagger_segment: int = 8
+    dagger_max_attempts: int = 4
+    dagger_keep_prefix: int = 0
+    base: str | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> CollectOptions:
+        if args.no_retries:
+            retries: tuple[dict, ...] | None = ()
+        elif args.retry:
+            retries = tuple(parse_sets(r.split(",")) for r in args.retry)
+        else:
+            retries = None
+        return cls(
+            motions=args.motions, out=args.out, workers=args.workers, noisy=args.noisy, noise_std=args.noise_std,
+            seed=args.seed, expert=args.expert, expert_config=parse_sets(args.set), limit=args.clips,
+            progress=not args.quiet, families=tuple(args.families.split(",")) if args.families else None,
+            per_family=args.per_family, split=args.split, retries=retries, rewind=args.rewind,
+            max_attempts=args.max_attempts, dagger_checkpoints=tuple(args.dagger_ckpt or ()),
+            dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
+            dagger_max_attempts=args.dagger_attempts, dagger_keep_prefix=args.dagger_keep_prefix, base=args.base,
+        )  # fmt: skip
+
+
+def resolve_config(opts: CollectOptions) -> CollectConfig:
+    """The collection's config: the options checked, the expert's default search filled in
+    (``retries`` / ``rewind`` / ``max_attempts`` None), every expert config loaded once."""
+    from harness.expert.base import default_retries, default_search, load_expert
+    from harness.expert.collect import CollectConfig
+    from harness.sim.model import build_model
+
+    retries, rewind, max_attempts = opts.retries, opts.rewind, opts.max_attempts
+    if opts.noisy < 0:
+        raise ValueError(f"--noisy must be >= 0, got {opts.noisy}")
+    if opts.noise_std < 0:
+        raise ValueError(f"--noise-std must be >= 0, got {opts.noise_std}")
     for flag, value in (("--rewind", rewind), ("--max-attempts", max_attempts)):
         if value is not None and value < 0:
             raise ValueError(f"{flag} must be >= 0, got {value}")
     dagger_fields = _check_dagger(
-        dagger_checkpoints or [], dagger_method, dagger_share, dagger_segment, dagger_max_attempts,
-        dagger_keep_prefix,
+        list(opts.dagger_checkpoints), opts.dagger_method, opts.dagger_share, opts.dagger_segment,
+        opts.dagger_max_attempts, opts.dagger_keep_prefix,
     )  # fmt: skip
     model = build_model()
-    load_expert(expert, model, expert_config)  # fail early on a bad name or config
+    load_expert(opts.expert, model, opts.expert_config)  # fail early on a bad name or config
     if retries is None:
-        retries = default_retries(expert)
+        retries = default_retries(opts.expert)
     # one config has nothing to search over: a collection without retries stays as before them
-    search = default_search(expert) if retries else {}
+    search = default_search(opts.expert) if retries else {}
     rewind = search.get("rewind", 0) if rewind is None else rewind
     if max_attempts is None:  # restarting from frame 0 tries each config once, as before rewinds
         max_attempts = search.get("max_attempts", 0) if rewind else 0
     for k, override in enumerate(retries):
         try:
-            load_expert(expert, model, {**(expert_config or {}), **override})
+            load_expert(opts.expert, model, {**opts.expert_config, **override})
         except ValueError as err:
             raise ValueError(f"retry {k + 1} {override}: {err}") from err
-    lib_manifest = verify_library(motions)
-    clips = select_clips(load_library(motions), families, per_family, split, motions)
-    if limit is not None:
-        clips = clips[:limit]
-    cfg = CollectConfig(
-        noisy=noisy,
-        noise_std=noise_std,
-        seed=seed,
-        expert=expert,
-        expert_config=expert_config or {},
+    return CollectConfig(
+        noisy=opts.noisy,
+        noise_std=opts.noise_std,
+        seed=opts.seed,
+        expert=opts.expert,
+        expert_config=dict(opts.expert_config),
         retries=tuple(dict(r) for r in retries),
         rewind=rewind,
         max_attempts=max_attempts,
         **dagger_fields,
     )
-    out = Path(out)
+
+
+def run_collect(opts: CollectOptions) -> dict:
+    """Collect (or resume) a dataset. ``opts.base``: a finished collection of the same job
+    but fewer DAgger rounds, whose episodes are linked in instead of collected again
+    (``link_base``)."""
+    from harness.data.episodes import load_dataset
+    from harness.expert.collect import collect, episode_plan, summarise
+    from harness.motion.store import load_library, verify_library
+    from harness.provenance import package_versions, provenance
+    from harness.sim.model import SimConfig
+
+    cfg = resolve_config(opts)
+    families = list(opts.families) if opts.families else None
+    lib_manifest = verify_library(opts.motions)
+    clips = select_clips(load_library(opts.motions), families, opts.per_family, opts.split, opts.motions)
+    if opts.limit is not None:
+        clips = clips[: opts.limit]
+    out = Path(opts.out)
     extra = {
-        "motion_library": str(Path(motions).resolve()),
+        "motion_library": str(Path(opts.motions).resolve()),
         "motion_data_hash": lib_manifest["data_hash"],
         "clips": len(clips),
         "sim": SimConfig().to_dict(),
@@ -120,29 +179,29 @@ def run_collect(
                 )
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / JOB_FILE, job)
-    if base is not None:
+    if opts.base is not None:
         planned = [eid for clip in clips for eid, _, _ in episode_plan(clip, cfg)]
-        extra["base"], linked = link_base(base, out, job, planned)
+        extra["base"], linked = link_base(opts.base, out, job, planned)
     # provenance is taken before the run: the code that ran, not the code at the end
     prov = provenance(
         {
             "collect": cfg.to_dict(),
-            "motions": str(motions),
-            "limit": limit,
+            "motions": str(opts.motions),
+            "limit": opts.limit,
             "families": families,
-            "per_family": per_family,
-            "split": split,
-            "base": str(base) if base is not None else None,
+            "per_family": opts.per_family,
+            "split": opts.split,
+            "base": str(opts.base) if opts.base is not None else None,
         },  # fmt: skip
         data_hash=lib_manifest["data_hash"],
-        seed=seed,
+        seed=opts.seed,
     )
     t0 = time.perf_counter()
-    run = collect(clips, out, cfg, workers=workers, progress=progress, manifest_extra=extra)
+    run = collect(clips, out, cfg, workers=opts.workers, progress=opts.progress, manifest_extra=extra)
     seconds = time.perf_counter() - t0
     data = load_dataset(out)
-    summary = summarise(data, run, seconds, workers)
-    if base is not None:
+    summary = summarise(data, run, seconds, opts.workers)
+    if opts.base is not None:
         summary["base_episodes_linked"] = linked  # by this call (0 when a resumed one had linked them)
     summary["provenance"] = prov
     write_json_atomic(out / "summary.json", summary)
@@ -236,3 +295,96 @@ def _check_dagger(
         "dagger_max_attempts": int(attempts),
         "dagger_keep_prefix": int(keep_prefix),
     }
+
+
+def _main(args: argparse.Namespace) -> int:
+    # one BLAS thread per process: the worker processes already use every core
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    print_json(run_collect(CollectOptions.from_args(args)))
+    return 0
+
+
+def add_parser(sub) -> None:
+    col = sub.add_parser(
+        "collect",
+        help="track a motion library in physics: the state-action-text dataset (Phys-GT)",
+        description="Roll out every clip of a motion library with the tracking expert: one clean "
+        "rollout (Phys-GT) and K noisy ones per clip (noise on the executed PD targets, the clean "
+        "action recorded). Finished episodes are kept on disk, so an interrupted run resumes where "
+        "it stopped; the consolidated dataset (states/actions/body positions as .npy, episodes.parquet, "
+        "stats.json, manifest.json) and summary.json are written at the end.",
+    )
+    col.add_argument("--motions", required=True, metavar="DIR", help="motion library (from `harness data`)")
+    col.add_argument("--out", required=True, metavar="DIR2", help="dataset directory")
+    col.add_argument("--workers", type=positive_int, default=2, help="worker processes (default 2)")
+    col.add_argument("--noisy", type=int, default=2, metavar="K", help="noisy rollouts per clip (default 2)")
+    col.add_argument(
+        "--noise-std", type=float, default=0.01, metavar="RAD", help="action noise std (default 0.01 rad)"
+    )
+    col.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    col.add_argument(
+        "--expert", default="id_tracker", help="expert plugin (entry-point group harness.experts)"
+    )
+    col.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="expert config override (repeatable)"
+    )
+    col.add_argument(
+        "--retry", action="append", metavar="KEY=VALUE[,KEY=VALUE]",
+        help="expert config override to roll a failed episode out again with (repeatable, tried in "
+        "order); replaces the expert's default retries (id_tracker: docs/expert.md)",
+    )  # fmt: skip
+    col.add_argument("--no-retries", action="store_true", help="one attempt per episode")
+    col.add_argument(
+        "--rewind", type=int, default=None, metavar="FRAMES",
+        help="after a failure, back up to a checkpoint FRAMES..2 FRAMES frames before it and go on with "
+        "the next retry config; 0: start over from frame 0 (default: the expert's; id_tracker: docs/expert.md)",
+    )  # fmt: skip
+    col.add_argument(
+        "--max-attempts", type=int, default=None, metavar="N",
+        help="rollouts per episode at most, the first included; 0: one per expert config (default: the expert's)",
+    )  # fmt: skip
+    col.add_argument(
+        "--clips", type=positive_int, default=None, metavar="N", help="only the first N clips (quick runs)"
+    )
+    col.add_argument(
+        "--families", metavar="F1,F2", help="only clips of these families (quick runs of an expert change)"
+    )
+    col.add_argument(
+        "--per-family", type=positive_int, metavar="N",
+        help="only N clips of each family, spread evenly over it in library order",
+    )  # fmt: skip
+    col.add_argument("--split", choices=("train", "val", "test"), help="only clips of this split")
+    col.add_argument(
+        "--dagger-ckpt", action="append", metavar="PATH",
+        help="DAgger round (repeatable, in order): one more episode per train clip, <clip>_d<j>, in which "
+        "the policy of the j-th checkpoint drives segments of the rollout and the expert's action is "
+        "recorded at every frame (docs/expert.md, DAgger data)",
+    )  # fmt: skip
+    col.add_argument(
+        "--base", metavar="DIR",
+        help="a finished collection of the same job with fewer DAgger rounds (e.g. the one without "
+        "--dagger-ckpt): its episodes are hard-linked into --out, only the new rounds are collected",
+    )  # fmt: skip
+    col.add_argument("--dagger-method", default="mind", help="method of --dagger-ckpt (default mind)")
+    col.add_argument(
+        "--dagger-share", type=float, default=0.25, metavar="P",
+        help="probability that the policy drives a segment (default 0.25)",
+    )  # fmt: skip
+    col.add_argument(
+        "--dagger-segment", type=int, default=8, metavar="FRAMES", help="frames per segment (default 8)"
+    )
+    col.add_argument(
+        "--dagger-attempts",
+        type=int,
+        default=4,
+        metavar="N",
+        help="rollouts per DAgger episode at most (default 4)",
+    )
+    col.add_argument(
+        "--dagger-keep-prefix", type=int, default=0, metavar="FRAMES",
+        help="keep a DAgger episode the expert cannot save up to FRAMES frames before its failure "
+        "(its rows are DAgger labels too; kept if 32 rows or more remain); default 0: dropped",
+    )  # fmt: skip
+    col.add_argument("--quiet", action="store_true", help="no progress bar")
+    col.set_defaults(func=_main)

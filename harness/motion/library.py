@@ -37,7 +37,7 @@ from harness.motion.procedural.plan import realise
 
 SIDE_KEYS = ("side", "first", "lean", "arms")
 GENERATOR_VERSION = 1
-MIN_SECONDS, MAX_SECONDS = 2.1, 9.9  # clip length bounds (the issue asks for 2-10 s)
+MIN_SECONDS, MAX_SECONDS = 2.1, 9.9  # clip length bounds: 2-10 s clips, as HumanML3D's
 
 
 @dataclass(frozen=True)
@@ -117,14 +117,16 @@ def assign_splits(cfg: LibraryConfig) -> dict[tuple[str, str], str]:
             sizes[canonical(p)] = sizes.get(canonical(p), 0) + n * mirror
         total = sum(sizes.values())
         canon = sorted((c for c in sizes if sizes[c]), key=lambda c: _hash_int("split", name, c))
-        # the last combination always stays in train, so every family keeps training data
-        # (a small library gives its test and val splits what it can)
-        it = iter(canon[:-1])
-        for split, fraction in (("test", cfg.test_fraction), ("val", cfg.val_fraction)):
+        # the last combination always stays in train, and test leaves one for val too, so
+        # every family keeps training data (a small library gives val and test what it can)
+        pos, n = 0, len(canon)
+        for split, fraction, keep in (("test", cfg.test_fraction, 2), ("val", cfg.val_fraction, 1)):
             target, held = max(cfg.min_split_clips, math.ceil(fraction * total)), 0
-            while held < target and (c := next(it, None)) is not None:
-                out[(name, c)] = split
-                held += sizes[c]
+            limit = n - keep if n > keep else max(n - 1, 0)
+            while held < target and pos < limit:
+                out[(name, canon[pos])] = split
+                held += sizes[canon[pos]]
+                pos += 1
         out.update({(name, c): "train" for c in sizes if (name, c) not in out})
     return out
 

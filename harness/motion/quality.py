@@ -11,11 +11,11 @@ import mujoco
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from evaluators.physics import CONTACT_TOL, foot_skate, max_penetration, penetration
 from harness.motion.clip import MotionClip
 from harness.motion.kinematics import Kinematics
 from harness.motion.procedural.balance import multibody_zmp
 from harness.sim import skeleton as sk
+from harness.sim.ground import CONTACT_TOL, foot_skate, max_penetration, penetration
 
 #: Plausible hinge ranges (rad) for the joints a generator is most likely to break.
 #: Sign conventions: knee flexion is +y; the left elbow flexes to -z, the right to +z.

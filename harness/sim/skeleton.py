@@ -2,7 +2,7 @@
 
 Everything that needs a body name, a joint index, a PD gain or the SMPL joint order
 imports it from here. The numbers are the mean-shape (betas = 0) SMPL skeleton used
-by PHC / SMPLSim / ProtoMotions (see shared/DESIGN.md section 3): z-up, metres,
+by PHC / SMPLSim / ProtoMotions (docs/humanoid.md): z-up, metres,
 offsets from the parent body, capsules given by their segment end points in the
 body frame, boxes by centre and half-extents.
 

@@ -1,1 +1,1 @@
-"""CLoSD baseline re-implementation (see shared/DESIGN.md section 5)."""
+"""CLoSD baseline re-implementation (planned; not built yet)."""

@@ -1,1 +1,1 @@
-"""Shared diffusion core (DiT blocks, schedulers, text encoders, EMA): issue 6."""
+"""Shared diffusion core (DiT blocks, schedulers, text encoders, EMA), used by every method."""

@@ -9,8 +9,10 @@ through the adaptive layer norms; everything else through cross-attention.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -24,6 +26,29 @@ def timestep_features(k: torch.Tensor, dim: int, max_period: float = 10000.0) ->
 
 def _modulate(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
     return x * (1 + scale[:, None]) + shift[:, None]
+
+
+def _heads(x: torch.Tensor, heads: int) -> torch.Tensor:
+    """(B, T, E) -> (B, heads, T, E / heads)."""
+    b, t, e = x.shape
+    return x.view(b, t, heads, e // heads).transpose(1, 2)
+
+
+def _merge(x: torch.Tensor) -> torch.Tensor:
+    """(B, heads, T, d) -> (B, T, heads * d)."""
+    b, h, t, d = x.shape
+    return x.transpose(1, 2).reshape(b, t, h * d)
+
+
+@dataclass
+class CrossMemory:
+    """A memory's cross-attention keys and values for every block, (B, heads, M, d) each, and
+    its mask (B, 1, 1, M) (True: attend) or None. A diffusion sampler asks a denoiser many
+    times with the same memory; projecting it once per sample instead of once per pass is
+    most of a small DiT's work when the memory is longer than the tokens it denoises."""
+
+    kv: list[tuple[torch.Tensor, torch.Tensor]]
+    mask: torch.Tensor | None
 
 
 class DiTBlock(nn.Module):
@@ -43,14 +68,38 @@ class DiTBlock(nn.Module):
         nn.init.zeros_(self.ada[1].weight)  # adaLN-Zero: every block starts as the identity
         nn.init.zeros_(self.ada[1].bias)
 
-    def forward(self, x: torch.Tensor, c: torch.Tensor, memory: torch.Tensor | None,
-                memory_pad: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
+    # The attention modules hold the weights (their state-dict layout); the products are
+    # spelt out so that a memory's keys and values can be projected once (``memory_kv``).
+    def _dropout(self) -> float:
+        return self.attn.dropout if self.training else 0.0
+
+    def memory_kv(self, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, M, W) memory -> its keys and values, (B, heads, M, W / heads) each."""
+        w = self.cross.embed_dim
+        kv = F.linear(memory, self.cross.in_proj_weight[w:], self.cross.in_proj_bias[w:])
+        k, v = kv.chunk(2, dim=-1)
+        return _heads(k, self.cross.num_heads), _heads(v, self.cross.num_heads)
+
+    def forward(self, x: torch.Tensor, c: torch.Tensor, kv: tuple[torch.Tensor, torch.Tensor] | None,
+                mask: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
+        heads = self.attn.num_heads
         s1, sc1, g1, s3, sc3, g3 = self.ada(c).chunk(6, dim=-1)
         h = _modulate(self.norm1(x), s1, sc1)
-        x = x + g1[:, None] * self.attn(h, h, h, need_weights=False)[0]
-        if memory is not None:
-            h = self.norm2(x)
-            x = x + self.cross(h, memory, memory, key_padding_mask=memory_pad, need_weights=False)[0]
+        q, k, v = (
+            _heads(t, heads)
+            for t in F.linear(h, self.attn.in_proj_weight, self.attn.in_proj_bias).chunk(3, -1)
+        )
+        att = _merge(F.scaled_dot_product_attention(q, k, v, dropout_p=self._dropout()))
+        x = x + g1[:, None] * self.attn.out_proj(att)
+        if kv is not None:
+            w = self.cross.embed_dim
+            q = _heads(
+                F.linear(self.norm2(x), self.cross.in_proj_weight[:w], self.cross.in_proj_bias[:w]), heads
+            )
+            att = _merge(
+                F.scaled_dot_product_attention(q, kv[0], kv[1], attn_mask=mask, dropout_p=self._dropout())
+            )
+            x = x + self.cross.out_proj(att)
         h = _modulate(self.norm3(x), s3, sc3)
         return x + g3[:, None] * self.mlp(h)
 
@@ -74,13 +123,30 @@ class DiT(nn.Module):
             nn.init.zeros_(layer.weight)
             nn.init.zeros_(layer.bias)
 
+    def prepare(
+        self, memory: torch.Tensor | None, memory_pad: torch.Tensor | None = None
+    ) -> CrossMemory | None:
+        """The cross-attention keys and values of ``memory`` (B, M, width) for every block,
+        to pass as ``prepared`` to many passes over the same memory."""
+        if memory is None:
+            return None
+        mask = None if memory_pad is None else ~memory_pad[:, None, None, :]
+        return CrossMemory([block.memory_kv(memory) for block in self.blocks], mask)
+
     def forward(self, x: torch.Tensor, k: torch.Tensor, memory: torch.Tensor | None = None,
-                memory_pad: torch.Tensor | None = None, cond: torch.Tensor | None = None):  # fmt: skip
+                memory_pad: torch.Tensor | None = None, cond: torch.Tensor | None = None,
+                prepared: CrossMemory | None = None):  # fmt: skip
+        """``prepared`` (from ``prepare``) replaces ``memory`` and ``memory_pad``."""
+        if prepared is None:
+            prepared = self.prepare(memory, memory_pad)
         c = self.t_mlp(timestep_features(k, self.width))
         if cond is not None:
             c = c + cond
         h = self.inp(x) + self.pos[:, : x.shape[1]]
-        for block in self.blocks:
-            h = block(h, c, memory, memory_pad)
+        for i, block in enumerate(self.blocks):
+            if prepared is None:
+                h = block(h, c, None, None)
+            else:
+                h = block(h, c, prepared.kv[i], prepared.mask)
         shift, scale = self.final_ada(c).chunk(2, dim=-1)
         return self.out(_modulate(self.final_norm(h), shift, scale)), h

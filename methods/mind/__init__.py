@@ -1,1 +1,1 @@
-"""MIND: multi-scale intent diffusion (intent VAE, HIP, IIP, ADiT): issue 6."""
+"""MIND: multi-scale intent diffusion (intent VAE, HIP, IIP, ADiT); docs/mind.md."""

@@ -72,6 +72,21 @@ class MINDPolicy:
             return None
         return torch.cat([x, x]) if len(on) == 2 * self._b else x
 
+    def _denoiser(self, dit, condition):
+        """``dit``'s denoiser for ``Diffusion.sample``, with ``condition(on) -> (prepared,
+        adaLN vector)`` built once per text on/off pattern: every pass of one sample sees the
+        same memory."""
+        built: dict[tuple[int, bool], tuple] = {}
+
+        def denoise(x, k, on):
+            key = (len(on), bool(on.all()))
+            if key not in built:
+                built[key] = condition(on)
+            prepared, cond = built[key]
+            return dit(x, k, cond=cond, prepared=prepared)
+
+        return denoise
+
     def intent(self, states: torch.Tensor) -> torch.Tensor:
         """z-scored states (B, T, 358) -> normalised intent tokens (B, T / downsample, d)."""
         if self.vae is None:
@@ -91,7 +106,7 @@ class MINDPolicy:
         if self.model.hip is not None:
             n, d = self.cfg.intent_tokens[0], self.model.hip.out.out_features
             _, hc, hu = self.diffusion.sample(
-                lambda x, k, on: self.model.hip_forward(x, k, self._text(on)),
+                self._denoiser(self.model.hip, lambda on: self.model.hip_condition(self._text(on))),
                 (self._b, n, d),
                 self.guidance,
                 self.gen,
@@ -113,10 +128,10 @@ class MINDPolicy:
             hist = self.intent(states)
             n, d = self.cfg.intent_tokens[1], self.model.iip.out.out_features
             _, iip_c, iip_u = self.diffusion.sample(
-                lambda x, k, on: self.model.iip_forward(
-                    x, k, self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on),
+                self._denoiser(self.model.iip, lambda on: self.model.iip_condition(
+                    self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on),
                     self._rep(frame, on),
-                ),
+                )),
                 (b, n, d), self.guidance, self.gen, temperature=self.temperature,
             )  # fmt: skip
             iip_u = iip_u if iip_u is not None else iip_c
@@ -125,10 +140,10 @@ class MINDPolicy:
         if self._tail is not None:  # re-encoded: a delta action is relative to the state it runs in
             known = torch.from_numpy(self.codec.encode(self._tail, now))
         a, _, _ = self.diffusion.sample(
-            lambda x, k, on: self.model.adit_forward(
-                x, k, self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
+            self._denoiser(self.model.adit, lambda on: self.model.adit_condition(
+                self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
                 self._pick(iip_c, iip_u, on), self._rep(frame, on),
-            ),
+            )),
             (b, self.cfg.chunk, self.model.adit.out.out_features), self.action_guidance, self.gen,
             clip=self.codec.clip, temperature=self.temperature, known=known,
         )  # fmt: skip

@@ -1,1 +1,1 @@
-"""PDP baseline re-implementation (see shared/DESIGN.md section 5)."""
+"""PDP baseline re-implementation (planned; not built yet)."""

@@ -1,1 +1,1 @@
-"""UniPhys baseline re-implementation (see shared/DESIGN.md section 5)."""
+"""UniPhys baseline re-implementation (planned; not built yet)."""

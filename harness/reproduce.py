@@ -1,0 +1,362 @@
+"""``harness reproduce``: the project's default pipeline, stage by stage.
+
+Every stage is one of the project's own commands with nothing but its defaults (and the
+paths that chain the stages), run as a child process, exactly as a user typing it would:
+the motion library, the Phys-GT collection, Phys-GT's physics row, the evaluator, MIND's
+training and ``harness run``. With ``--out runs`` (the default) the paths are the
+commands' own defaults, so ``harness run --method mind`` afterwards uses what it made.
+
+A stage is cached by content: its key hashes the command line, the resolved config it runs
+with (the config file's fields, the collection's search, the library generator's source)
+and the output hashes of the stages it reads. ``OUT/reproduce.json`` records each finished
+stage (command, key, output hash, summary path, wall time), written atomically after every
+stage; a second call skips each stage whose key and output are unchanged, and an
+interrupted stage is resumed by its own command (collection, evaluator and training resume
+where they stopped). Later stages (baselines, tables) join ``STAGES`` as they are built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from harness.cli_args import positive_int
+from harness.io import write_json_atomic
+
+RECORD = "reproduce.json"
+
+
+def _sha256_files(paths: list[Path]) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(p.name.encode())
+        with open(p, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()[:16]
+
+
+def _weights_hash(path: Path, keys: tuple[str, ...] = ("ema", "vae", "latent_mean", "latent_std")) -> str:
+    """Hash of a method checkpoint's weights (its file also holds timings and provenance,
+    which differ between two runs that trained the same weights)."""
+    import torch
+
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    h = hashlib.sha256()
+
+    def add(name: str, value) -> None:
+        if isinstance(value, dict):
+            for k in sorted(value):
+                add(f"{name}.{k}", value[k])
+        elif isinstance(value, torch.Tensor):
+            h.update(name.encode())
+            h.update(value.detach().contiguous().numpy().tobytes())
+
+    for key in keys:
+        add(key, ckpt.get(key))
+    return h.hexdigest()[:16]
+
+
+def _manifest_hash(d: Path) -> str:
+    return json.loads((d / "manifest.json").read_text())["data_hash"]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One step of the pipeline: ``argv(out, workers)`` is its command line (after
+    ``harness``), ``inputs`` the stages whose outputs it reads, ``output`` the directory it
+    writes (its ``summary.json`` is the stage's summary), ``output_hash`` what identifies what
+    it made, ``config`` the resolved settings beyond the command line, and ``estimate_s`` its
+    wall time on a 2-core machine (for the overall estimate)."""
+
+    name: str
+    argv: Callable[[Path, int], list[str]]
+    inputs: tuple[str, ...]
+    output: Callable[[Path], Path]
+    output_hash: Callable[[Path], str]
+    config: Callable[[list[str]], dict]
+    estimate_s: float
+    summary_name: str = "summary.json"
+
+    def summary(self, out: Path) -> Path:
+        return self.output(out) / self.summary_name
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    from harness.cli import build_parser
+
+    return build_parser().parse_args(argv)
+
+
+def _motions_config(argv: list[str]) -> dict:
+    from harness.motion.library import LibraryConfig, config_hash
+
+    args = _parse(argv)
+    cfg = LibraryConfig(seed=args.seed, clips=args.clips, mirror=not args.no_mirror)
+    return {"library": cfg.to_dict(), "config_hash": config_hash(cfg)}
+
+
+def _collect_config(argv: list[str]) -> dict:
+    from harness.expert.commands import CollectOptions, resolve_config
+
+    return resolve_config(CollectOptions.from_args(_parse(argv))).to_dict()
+
+
+def _evaluator_config(argv: list[str]) -> dict:
+    from evaluators.commands import evaluator_config
+    from harness.cli_args import parse_sets
+
+    args = _parse(argv)
+    return asdict(evaluator_config(args.config, parse_sets(args.set)))
+
+
+def _train_config(argv: list[str]) -> dict:
+    from harness.config import load
+    from harness.method_commands import TrainOptions, config_path
+    from harness.methods import load_method
+
+    opts = TrainOptions.from_args(_parse(argv))
+    return asdict(
+        load(load_method(opts.method).config_class, config_path(opts.method, opts.config), opts.sets)
+    )
+
+
+def _run_config(argv: list[str]) -> dict:
+    from harness.method_commands import RunOptions
+
+    opts = RunOptions.from_args(_parse(argv))
+    fields = {
+        k: v for k, v in asdict(opts).items() if k not in ("progress", "out", "ckpt", "evaluator", "data")
+    }
+    return {"options": fields, "protocol": opts.resolved_protocol().to_dict()}
+
+
+def _no_config(argv: list[str]) -> dict:
+    return {}
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage(
+        "motions",
+        lambda o, w: ["data", "--source", "procedural", "--out", str(o / "motions"), "--workers", str(w)],
+        (), lambda o: o / "motions", lambda o: _manifest_hash(o / "motions"), _motions_config, 100,
+    ),
+    Stage(
+        "physgt",
+        lambda o, w: ["collect", "--motions", str(o / "motions"), "--out", str(o / "physgt"), "--workers", str(w)],
+        ("motions",), lambda o: o / "physgt", lambda o: _manifest_hash(o / "physgt"), _collect_config, 3600,
+    ),
+    Stage(
+        "physgt_physics",
+        lambda o, w: ["eval", "--physgt", str(o / "physgt"), "--split", "test", "--out", str(o / "physgt" / "physics_test")],
+        ("physgt",), lambda o: o / "physgt" / "physics_test",
+        lambda o: _sha256_files([o / "physgt" / "physics_test" / "metrics.md"]), _no_config, 60,
+    ),
+    Stage(
+        "evaluator",
+        lambda o, w: ["train-evaluator", "--data", str(o / "physgt"), "--out", str(o / "evaluator")],
+        ("physgt",), lambda o: o / "evaluator",
+        lambda o: _sha256_files([o / "evaluator" / f for f in ("evaluator.pt", "reference.npz", "test_items.json")]),
+        _evaluator_config, 720,
+    ),
+    Stage(
+        "mind",
+        lambda o, w: ["train", "--method", "mind", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "mind" / "cpu")],
+        ("physgt",), lambda o: o / "mind" / "cpu", lambda o: _weights_hash(o / "mind" / "cpu" / "model.pt"),
+        _train_config, 1800,
+    ),
+    Stage(
+        "run_mind",
+        lambda o, w: ["run", "--method", "mind", "--ckpt", str(o / "mind" / "cpu" / "model.pt"),
+                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "mind")],
+        ("mind", "evaluator"), lambda o: o / "run" / "mind",
+        lambda o: _sha256_files([o / "run" / "mind" / "metrics.md"]), _run_config, 240,
+    ),
+)  # fmt: skip
+NAMES = tuple(s.name for s in STAGES)
+
+#: ``smoke``: tiny sizes that take the pipeline end to end in minutes, for checking the
+#: machinery (tests, CI); its numbers mean nothing. Extra arguments per stage.
+PROFILES: dict[str, dict[str, list[str]]] = {
+    "default": {},
+    "smoke": {
+        # three source clips per family: two mirrored clips in each of train, val and test
+        "motions": ["--clips", "87"],
+        "physgt": ["--noisy", "0", "--no-retries"],
+        "evaluator": ["--set", "epochs=1", "--set", "batch=16", "--reps", "2"],
+        "mind": ["--set", "vae_iters=10", "--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5",
+                 "--set", "batch=8", "--set", "vae_batch=8"],
+        "run_mind": ["--reps", "1", "--batch", "64"],
+    },
+}  # fmt: skip
+
+
+def _key(stage: Stage, argv: list[str], out: Path, inputs: dict[str, str]) -> str:
+    # the command line with OUT taken out (the same pipeline elsewhere has the same key) and
+    # without --workers (the library and the collection do not depend on it; tested)
+    shown, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a == "--workers":
+            skip = True
+            continue
+        shown.append(a.replace(str(out), "OUT"))
+    payload = {"stage": stage.name, "argv": shown, "config": stage.config(argv), "inputs": inputs}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _load_record(out: Path) -> dict:
+    path = out / RECORD
+    if not path.is_file():
+        return {"stages": {}}
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not a reproduce record ({err}); move it away to start over") from err
+    record.setdefault("stages", {})
+    return record
+
+
+def _duration(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h} h {m:02d} min" if h else f"{m} min {s:02d} s"
+
+
+def _is_current(stage: Stage, out: Path, done: dict | None, key: str) -> bool:
+    if not done or done.get("key") != key:
+        return False
+    try:
+        return stage.output_hash(out) == done.get("output_hash")
+    except (OSError, KeyError, json.JSONDecodeError):
+        return False  # missing or half-written: run it (its command resumes)
+
+
+def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = None, until: str | None = None,
+              force: bool = False, dry_run: bool = False, progress: bool = True, profile: str = "default") -> dict:  # fmt: skip
+    """Run (or skip, when cached) every stage from ``start`` to ``until``; returns the record."""
+    from harness.provenance import provenance
+
+    if profile not in PROFILES:
+        raise ValueError(f"--profile {profile!r}: one of {', '.join(PROFILES)}")
+    for flag, name in (("--from", start), ("--until", until)):
+        if name is not None and name not in NAMES:
+            raise ValueError(f"{flag} {name!r}: a stage name, one of {', '.join(NAMES)}")
+    lo = NAMES.index(start) if start else 0
+    hi = NAMES.index(until) + 1 if until else len(STAGES)
+    if lo >= hi:
+        raise ValueError(f"--from {start} comes after --until {until}")
+    out = Path(out)
+    record = _load_record(out)
+    if record.get("profile", profile) != profile:
+        raise ValueError(
+            f"{out / RECORD}: a pipeline of profile {record['profile']!r}, not {profile!r}; use another --out"
+        )
+    record["profile"] = profile
+    record["provenance"] = provenance(
+        {"out": str(out), "workers": workers, "from": start, "until": until, "profile": profile}
+    )
+    t_all = time.perf_counter()
+    chosen = STAGES[lo:hi]
+    left = sum(s.estimate_s for s in chosen)
+    pending: set[str] = set()  # stages a dry run would run
+    for i, stage in enumerate(chosen, start=1):
+        argv = stage.argv(out, workers) + PROFILES[profile].get(stage.name, [])
+        head = f"[reproduce {i}/{len(chosen)}] {stage.name}: harness {' '.join(argv)}"
+        if dry_run and pending.intersection(stage.inputs):
+            print(f"{head}\n    would run (after {', '.join(sorted(pending.intersection(stage.inputs)))})")
+            pending.add(stage.name)
+            continue
+        missing = [n for n in stage.inputs if n not in record["stages"]]
+        if missing:
+            raise ValueError(
+                f"stage {stage.name} reads {', '.join(missing)}, which {out / RECORD} does not record; "
+                f"run `harness reproduce --out {out}` without --from (or --from {missing[0]})"
+            )
+        inputs = {n: record["stages"][n]["output_hash"] for n in stage.inputs}
+        key = _key(stage, argv, out, inputs)
+        done = record["stages"].get(stage.name)
+        if not force and _is_current(stage, out, done, key):
+            print(f"{head}\n    up to date (key {key}, output {done['output_hash']}), skipped", flush=True)
+            left -= stage.estimate_s
+            continue
+        if profile == "default":
+            print(f"{head}\n    about {_duration(stage.estimate_s)} on 2 cores; about {_duration(left)} left in all",
+                  flush=True)  # fmt: skip
+        else:
+            print(head, flush=True)
+        if dry_run:
+            pending.add(stage.name)
+            left -= stage.estimate_s
+            continue
+        t0 = time.perf_counter()
+        cmd = [sys.executable, "-m", "harness.cli", *argv] + ([] if progress else ["--quiet"])
+        rc = subprocess.run(cmd).returncode
+        if rc != 0:
+            raise ValueError(f"stage {stage.name} failed (exit {rc}): harness {' '.join(argv)}")
+        seconds = time.perf_counter() - t0
+        record["stages"][stage.name] = {
+            "command": "harness " + " ".join(argv), "key": key, "inputs": inputs,
+            "output": str(stage.output(out)), "output_hash": stage.output_hash(out),
+            "summary": str(stage.summary(out)), "wall_seconds": round(seconds, 1),
+            "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }  # fmt: skip
+        write_json_atomic(out / RECORD, record)
+        left -= stage.estimate_s
+        print(f"[reproduce {i}/{len(chosen)}] {stage.name} done in {_duration(seconds)}", flush=True)
+    record["wall_seconds_this_call"] = round(time.perf_counter() - t_all, 1)
+    if not dry_run:
+        write_json_atomic(out / RECORD, record)
+    return record
+
+
+def _main(args: argparse.Namespace) -> int:
+    record = reproduce(
+        args.out, args.workers, start=args.start, until=args.until, force=args.force, dry_run=args.dry_run,
+        progress=not args.quiet, profile=args.profile,
+    )  # fmt: skip
+    for name, st in record["stages"].items():
+        print(f"{name:16s} {st['output_hash']}  {_duration(st['wall_seconds']):>14s}  {st['summary']}")
+    print(f"this call: {_duration(record['wall_seconds_this_call'])}; record: {Path(args.out) / RECORD}")
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="run the whole default pipeline (library, collection, evaluator, MIND, run), cached and resumable",
+        description="Every stage of the default pipeline in order, each one of the project's commands "
+        "with its own defaults: " + "; ".join(f"{s.name}: harness {' '.join(s.argv(Path('OUT'), 2))}"
+                                              for s in STAGES)
+        + ". Each stage is cached by content (its command, resolved config and inputs' hashes): a "
+        "second call skips what is up to date, and an interrupted stage resumes. OUT/reproduce.json "
+        "records every stage's command, hashes, summary and wall time. About 2 hours on 2 cores.",
+    )  # fmt: skip
+    p.add_argument("--out", default="runs", metavar="DIR", help="where every stage writes (default runs)")
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=2,
+        help="processes of the library and collection stages (default 2)",
+    )
+    p.add_argument("--from", dest="start", choices=NAMES, metavar="STAGE", help="start at this stage")
+    p.add_argument("--until", choices=NAMES, metavar="STAGE", help="stop after this stage")
+    p.add_argument("--force", action="store_true", help="run the chosen stages even when they are up to date")
+    p.add_argument(
+        "--dry-run", action="store_true", help="print the stages and what is up to date; run nothing"
+    )
+    p.add_argument(
+        "--profile", choices=tuple(PROFILES), default="default",
+        help="default: the project's defaults; smoke: tiny sizes, minutes end to end, numbers meaningless",
+    )  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress bars in the stages")
+    p.set_defaults(func=_main)

@@ -1,0 +1,103 @@
+"""``harness reproduce``: the stages, their content keys, and (slow) the whole pipeline at
+tiny sizes: a second call is a no-op that changes no hash, an interrupted call resumes."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from harness import reproduce as rp
+from harness.cli import main
+
+
+def test_dry_run_lists_every_stage_with_its_commands_defaults(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    for stage in rp.STAGES:
+        assert f"] {stage.name}: harness " in text
+    # the commands carry nothing but the paths that chain them (their own defaults otherwise)
+    assert f"harness collect --motions {tmp_path}/r/motions --out {tmp_path}/r/physgt --workers 2\n" in text
+    assert "harness train --method mind --config cpu --data" in text
+    assert not (tmp_path / "r" / rp.RECORD).exists()  # a dry run writes nothing
+
+
+def test_stage_keys_follow_config_and_inputs_not_the_output_directory():
+    stage = next(s for s in rp.STAGES if s.name == "mind")
+    a, b = Path("/x/runs"), Path("/y/elsewhere")
+    key_a = rp._key(stage, stage.argv(a, 2), a, {"physgt": "h1"})
+    assert key_a == rp._key(stage, stage.argv(b, 2), b, {"physgt": "h1"})
+    assert key_a != rp._key(stage, stage.argv(a, 2), a, {"physgt": "h2"})
+    assert key_a != rp._key(stage, stage.argv(a, 2) + ["--set", "iters=10"], a, {"physgt": "h1"})
+    collect = next(s for s in rp.STAGES if s.name == "physgt")
+    k1 = rp._key(collect, collect.argv(a, 1), a, {"motions": "m"})
+    assert k1 == rp._key(collect, collect.argv(a, 2), a, {"motions": "m"})  # workers change nothing
+    assert k1 != rp._key(collect, collect.argv(a, 2) + ["--rewind", "0"], a, {"motions": "m"})
+
+
+def test_bad_stage_names_and_profiles_are_refused(tmp_path, capsys):
+    assert _exit_code(["reproduce", "--out", str(tmp_path), "--from", "nope"]) == 2
+    with pytest.raises(ValueError, match="comes after"):
+        rp.reproduce(tmp_path, start="run_mind", until="motions", dry_run=True)
+    with pytest.raises(ValueError, match="does not record"):
+        rp.reproduce(tmp_path, start="evaluator", until="evaluator")
+
+
+def _exit_code(argv):
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+def _hashes(out: Path) -> dict:
+    record = json.loads((out / rp.RECORD).read_text())
+    return {k: v["output_hash"] for k, v in record["stages"].items()}
+
+
+@pytest.mark.slow
+def test_smoke_pipeline_end_to_end_second_call_is_a_no_op(tmp_path):
+    out = tmp_path / "runs"
+    cmd = [
+        sys.executable,
+        "-m",
+        "harness.cli",
+        "reproduce",
+        "--profile",
+        "smoke",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    subprocess.run(cmd, check=True)
+    first = _hashes(out)
+    assert set(first) == set(rp.NAMES)
+    summary = json.loads((out / "run" / "mind" / "summary.json").read_text())
+    assert summary["protocol"]["reps"] == 1 and "top3" in summary["metrics"]
+    t0 = time.perf_counter()
+    log = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    assert time.perf_counter() - t0 < 60
+    assert log.count("up to date") == len(rp.STAGES)
+    assert _hashes(out) == first
+
+
+@pytest.mark.slow
+def test_smoke_pipeline_interrupted_then_resumed_gives_the_same_hashes(tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    base = [sys.executable, "-m", "harness.cli", "reproduce", "--profile", "smoke", "--quiet"]
+    subprocess.run([*base, "--out", str(whole)], check=True)
+    # interrupt during the collection, then resume
+    proc = subprocess.Popen([*base, "--out", str(cut)], start_new_session=True)
+    deadline = time.time() + 600
+    episodes = cut / "physgt" / "episodes"
+    while time.time() < deadline and not (episodes.is_dir() and len(list(episodes.glob("*.npz"))) >= 20):
+        time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (cut / "physgt" / "manifest.json").exists()
+    subprocess.run([*base, "--out", str(cut)], check=True)
+    assert _hashes(cut) == _hashes(whole)
