@@ -603,3 +603,21 @@ def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained
     with pytest.raises(SystemExit) as exc:  # bad input: a message naming it, exit 2
         main(["--ckpt", str(tmp_path / "none.pt"), "--data", str(data.root)])
     assert exc.value.code == 2 and "none.pt: no checkpoint here" in capsys.readouterr().err
+
+
+def test_dit_prepared_memory_gives_the_same_values_bit_for_bit():
+    """Sampling projects a memory's keys and values once (``DiT.prepare``) for all of its
+    passes; the result must be what ``nn.MultiheadAttention`` gives for the same memory."""
+    torch.manual_seed(0)
+    dit = DiT(69, 4, 32, 2, 4).eval()
+    for block in dit.blocks:  # adaLN-Zero starts every block as the identity: make them act
+        torch.nn.init.normal_(block.ada[1].weight, std=0.05)
+    torch.nn.init.normal_(dit.out.weight, std=0.05)
+    x, k = torch.randn(5, 4, 69), torch.randint(0, 100, (5,))
+    memory, pad = torch.randn(5, 11, 32), torch.zeros(5, 11, dtype=torch.bool)
+    pad[:, 8:] = True
+    cond = torch.randn(5, 32)
+    a, ha = dit(x, k, memory, pad, cond)  # with gradients on: the path training takes
+    with torch.inference_mode():
+        b, hb = dit(x, k, cond=cond, prepared=dit.prepare(memory, pad))
+    assert torch.equal(a.detach(), b) and torch.equal(ha.detach(), hb)

@@ -68,20 +68,32 @@ class DiTBlock(nn.Module):
         nn.init.zeros_(self.ada[1].weight)  # adaLN-Zero: every block starts as the identity
         nn.init.zeros_(self.ada[1].bias)
 
-    # The attention modules hold the weights (their state-dict layout); the products are
-    # spelt out so that a memory's keys and values can be projected once (``memory_kv``).
-    def _dropout(self) -> float:
-        return self.attn.dropout if self.training else 0.0
-
     def memory_kv(self, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, M, W) memory -> its keys and values, (B, heads, M, W / heads) each."""
+        """(B, M, W) memory -> its cross-attention keys and values, (B, heads, M, W / heads) each."""
         w = self.cross.embed_dim
         kv = F.linear(memory, self.cross.in_proj_weight[w:], self.cross.in_proj_bias[w:])
         k, v = kv.chunk(2, dim=-1)
         return _heads(k, self.cross.num_heads), _heads(v, self.cross.num_heads)
 
-    def forward(self, x: torch.Tensor, c: torch.Tensor, kv: tuple[torch.Tensor, torch.Tensor] | None,
-                mask: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
+    def forward(self, x: torch.Tensor, c: torch.Tensor, memory: torch.Tensor | None,
+                memory_pad: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
+        s1, sc1, g1, s3, sc3, g3 = self.ada(c).chunk(6, dim=-1)
+        h = _modulate(self.norm1(x), s1, sc1)
+        x = x + g1[:, None] * self.attn(h, h, h, need_weights=False)[0]
+        if memory is not None:
+            h = self.norm2(x)
+            x = x + self.cross(h, memory, memory, key_padding_mask=memory_pad, need_weights=False)[0]
+        h = _modulate(self.norm3(x), s3, sc3)
+        return x + g3[:, None] * self.mlp(h)
+
+    @torch.no_grad()
+    def forward_prepared(self, x: torch.Tensor, c: torch.Tensor, kv: tuple[torch.Tensor, torch.Tensor],
+                         mask: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
+        """``forward`` with the memory's keys and values already projected (``memory_kv``),
+        for sampling: the products of ``nn.MultiheadAttention``'s general path, spelt out, so
+        the values are those training's ``forward`` computes, bit for bit (tested; the
+        module's inference fast path can differ from it in the last bits). Training keeps
+        ``forward``: its gradients sum over rows in the module's own order."""
         heads = self.attn.num_heads
         s1, sc1, g1, s3, sc3, g3 = self.ada(c).chunk(6, dim=-1)
         h = _modulate(self.norm1(x), s1, sc1)
@@ -89,17 +101,10 @@ class DiTBlock(nn.Module):
             _heads(t, heads)
             for t in F.linear(h, self.attn.in_proj_weight, self.attn.in_proj_bias).chunk(3, -1)
         )
-        att = _merge(F.scaled_dot_product_attention(q, k, v, dropout_p=self._dropout()))
-        x = x + g1[:, None] * self.attn.out_proj(att)
-        if kv is not None:
-            w = self.cross.embed_dim
-            q = _heads(
-                F.linear(self.norm2(x), self.cross.in_proj_weight[:w], self.cross.in_proj_bias[:w]), heads
-            )
-            att = _merge(
-                F.scaled_dot_product_attention(q, kv[0], kv[1], attn_mask=mask, dropout_p=self._dropout())
-            )
-            x = x + self.cross.out_proj(att)
+        x = x + g1[:, None] * self.attn.out_proj(_merge(F.scaled_dot_product_attention(q, k, v)))
+        w = self.cross.embed_dim
+        q = _heads(F.linear(self.norm2(x), self.cross.in_proj_weight[:w], self.cross.in_proj_bias[:w]), heads)
+        x = x + self.cross.out_proj(_merge(F.scaled_dot_product_attention(q, kv[0], kv[1], attn_mask=mask)))
         h = _modulate(self.norm3(x), s3, sc3)
         return x + g3[:, None] * self.mlp(h)
 
@@ -136,17 +141,15 @@ class DiT(nn.Module):
     def forward(self, x: torch.Tensor, k: torch.Tensor, memory: torch.Tensor | None = None,
                 memory_pad: torch.Tensor | None = None, cond: torch.Tensor | None = None,
                 prepared: CrossMemory | None = None):  # fmt: skip
-        """``prepared`` (from ``prepare``) replaces ``memory`` and ``memory_pad``."""
-        if prepared is None:
-            prepared = self.prepare(memory, memory_pad)
+        """``prepared`` (from ``prepare``, for sampling) replaces ``memory`` and ``memory_pad``."""
         c = self.t_mlp(timestep_features(k, self.width))
         if cond is not None:
             c = c + cond
         h = self.inp(x) + self.pos[:, : x.shape[1]]
         for i, block in enumerate(self.blocks):
             if prepared is None:
-                h = block(h, c, None, None)
+                h = block(h, c, memory, memory_pad)
             else:
-                h = block(h, c, prepared.kv[i], prepared.mask)
+                h = block.forward_prepared(h, c, prepared.kv[i], prepared.mask)
         shift, scale = self.final_ada(c).chunk(2, dim=-1)
         return self.out(_modulate(self.final_norm(h), shift, scale)), h

@@ -95,15 +95,16 @@ class MINDModel(nn.Module):
             m.add(tokens + self.kind_embed[kind])
         return m.build()
 
-    # Each module's condition (``*_condition``: its prepared cross-attention memory and its
-    # adaLN vector) is built once per sample; ``*_forward`` builds it for a single pass (training).
+    # Each module's condition (``*_condition``: its memory, padding and adaLN vector) is built
+    # once per sample when sampling (and its memory projected once, ``DiT.prepare``); for
+    # training, ``*_forward`` builds it for a single pass.
     def hip_condition(self, text):
         mem, pad = self._memory(text, [])
-        return self.hip.prepare(mem, pad), text[2]
+        return mem, pad, text[2]
 
     def hip_forward(self, x, k, text):
-        prepared, cond = self.hip_condition(text)
-        return self.hip(x, k, cond=cond, prepared=prepared)
+        mem, pad, cond = self.hip_condition(text)
+        return self.hip(x, k, mem, pad, cond)
 
     def _with_clock(self, cond, frame):
         """The adaLN vector plus the elapsed-time embedding of ``frame`` (B,) (``elapsed_time``)."""
@@ -118,11 +119,11 @@ class MINDModel(nn.Module):
         if hip_hidden is not None:
             extra.append((hip_hidden, HIP))
         mem, pad = self._memory(text, extra)
-        return self.iip.prepare(mem, pad), self._with_clock(text[2], frame)
+        return mem, pad, self._with_clock(text[2], frame)
 
     def iip_forward(self, x, k, text, hist_latent, hip_hidden, frame=None):
-        prepared, cond = self.iip_condition(text, hist_latent, hip_hidden, frame)
-        return self.iip(x, k, cond=cond, prepared=prepared)
+        mem, pad, cond = self.iip_condition(text, hist_latent, hip_hidden, frame)
+        return self.iip(x, k, mem, pad, cond)
 
     def adit_condition(self, text, states, hip_hidden, iip_hidden, frame=None):
         extra = [(self.state_proj(states) + self.state_pos, STATES)]
@@ -134,11 +135,11 @@ class MINDModel(nn.Module):
         cond = text[2]
         if self.state_ada is not None:
             cond = _plus(cond, self.state_ada(states[:, -1]))
-        return self.adit.prepare(mem, pad), self._with_clock(cond, frame)
+        return mem, pad, self._with_clock(cond, frame)
 
     def adit_forward(self, x, k, text, states, hip_hidden, iip_hidden, frame=None):
-        prepared, cond = self.adit_condition(text, states, hip_hidden, iip_hidden, frame)
-        return self.adit(x, k, cond=cond, prepared=prepared)
+        mem, pad, cond = self.adit_condition(text, states, hip_hidden, iip_hidden, frame)
+        return self.adit(x, k, mem, pad, cond)
 
     # ------------------------------------------------------------ training
     def _denoise_loss(self, fn, x0, *cond, weight=None, need_hidden=True):

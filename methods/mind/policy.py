@@ -73,15 +73,16 @@ class MINDPolicy:
         return torch.cat([x, x]) if len(on) == 2 * self._b else x
 
     def _denoiser(self, dit, condition):
-        """``dit``'s denoiser for ``Diffusion.sample``, with ``condition(on) -> (prepared,
-        adaLN vector)`` built once per text on/off pattern: every pass of one sample sees the
-        same memory."""
+        """``dit``'s denoiser for ``Diffusion.sample``, with ``condition(on) -> (memory, pad,
+        adaLN vector)`` built and its memory projected once per text on/off pattern: every
+        pass of one sample sees the same memory."""
         built: dict[tuple[int, bool], tuple] = {}
 
         def denoise(x, k, on):
             key = (len(on), bool(on.all()))
             if key not in built:
-                built[key] = condition(on)
+                mem, pad, cond = condition(on)
+                built[key] = (dit.prepare(mem, pad), cond)
             prepared, cond = built[key]
             return dit(x, k, cond=cond, prepared=prepared)
 
