@@ -22,6 +22,7 @@ import torch
 
 from evaluators.contrastive import ContrastiveEvaluator, EvaluatorConfig
 from harness.data.windows import resample
+from harness.io import torch_load_safe
 from harness.sim.state import STATE_DIM
 from harness.text import TextBackbone, load_backbone
 
@@ -90,9 +91,9 @@ class Evaluator:
             )
             raise EvaluatorError(f"{root}: no {CHECKPOINT}; not a trained evaluator{hint}")
         try:
-            ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as err:
-            raise EvaluatorError(f"{path}: unreadable checkpoint ({type(err).__name__}: {err})") from err
+            ckpt = torch_load_safe(path)
+        except ValueError as err:
+            raise EvaluatorError(str(err)) from None
         if not isinstance(ckpt, dict) or ckpt.get("kind") != KIND:
             raise EvaluatorError(
                 f"{path}: not an evaluator checkpoint (kind {ckpt.get('kind') if isinstance(ckpt, dict) else None!r})"
@@ -119,8 +120,9 @@ class Evaluator:
             "kind": KIND,
             "config": asdict(self.cfg),
             "model": self.model.state_dict(),
-            "state_mean": self.mean,
-            "state_std": self.std,
+            # tensors, not arrays: the checkpoint loads with weights_only (no code run)
+            "state_mean": torch.from_numpy(self.mean),
+            "state_std": torch.from_numpy(self.std),
             "data_hash": self.data_hash,
             **extra,
         }

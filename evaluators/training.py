@@ -22,7 +22,7 @@ from evaluators.contrastive import ContrastiveEvaluator, EvaluatorConfig, info_n
 from evaluators.evaluator import CHECKPOINT, LAST, REFERENCE, SUMMARY, TEST_ITEMS, Evaluator, pad_batch
 from evaluators.protocol import random_pairing_top1, t2m_table
 from harness.data.episodes import PhysDataset
-from harness.io import atomic_path, write_json_atomic
+from harness.io import atomic_path, torch_load_safe, write_json_atomic
 from harness.text import load_backbone
 
 #: validation retrieval replications per epoch (selection score: mean of top-1..3)
@@ -123,7 +123,10 @@ def train_evaluator(
     last = out / LAST
     key = {"config": asdict(cfg), "data_hash": data.data_hash}
     if last.exists() and not restart:
-        ckpt = torch.load(last, map_location="cpu", weights_only=False)
+        try:
+            ckpt = torch_load_safe(last)
+        except ValueError as err:
+            raise ValueError(f"{err}; pass --restart to train from the start") from None
         if ckpt.get("key") != key:
             raise ValueError(
                 f"{last}: an interrupted run of another config or dataset; pass --restart or use a new --out"

@@ -68,3 +68,28 @@ def frame_arrays(
         frames = len(a)
         out[name] = a
     return out
+
+
+class UnsafeFileError(ValueError):
+    """A file that loading would have to run code for (a pickle beyond tensors and plain types)."""
+
+
+def torch_load_safe(path: str | os.PathLike) -> object:
+    """``torch.load`` with ``weights_only=True``: tensors and plain types only, so loading a
+    file never runs code from it. A file that asks for anything else raises
+    ``UnsafeFileError`` naming it, before any of its objects is built; an unreadable one
+    ``ValueError``."""
+    import pickle
+
+    import torch
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise UnsafeFileError(
+            f"{path}: refused: it holds objects that loading would have to run code for, so it is not "
+            f"a checkpoint this project wrote ({first[:160]})"
+        ) from None
+    except Exception as err:
+        raise ValueError(f"{path}: unreadable checkpoint ({type(err).__name__}: {err})") from None

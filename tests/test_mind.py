@@ -145,7 +145,7 @@ def test_training_writes_a_final_checkpoint_and_resumes_exactly(data, trained, t
     # a resume point of another config is refused
     (tmp_path / "other").mkdir()
     Trainer(data, cfg, tmp_path / "other", False, None).run(stop_after=1)
-    with pytest.raises(ValueError, match="another config or dataset"):
+    with pytest.raises(ValueError, match="another method, config or dataset"):
         Trainer(data, MINDConfig(**{**TINY, "lr": 0.5}), tmp_path / "other", False, None).run()
 
 

@@ -4,37 +4,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
-
+from methods.common.checkpoint import CheckpointError
 from methods.mind.config import MINDConfig
 
-
-class CheckpointError(ValueError):
-    pass
+__all__ = ["MIND", "CheckpointError", "read_checkpoint"]
 
 
-def read_checkpoint(path: str | Path, method: str) -> dict:
-    """Load a final method checkpoint, refusing one of another method or an unfinished run."""
-    from methods.mind.train import KIND
+def read_checkpoint(path: str | Path, method: str = "mind") -> dict:
+    """A final checkpoint of ``method``, read without running code from it."""
+    from methods.common.checkpoint import read_final
 
-    path = Path(path)
-    if path.is_dir():
-        path = path / "model.pt"
-    if not path.is_file():
-        raise CheckpointError(
-            f"{path}: no checkpoint here (train one with `harness train --method {method}`)"
-        )
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:
-        raise CheckpointError(f"{path}: unreadable checkpoint ({type(err).__name__}: {err})") from err
-    if not isinstance(ckpt, dict) or ckpt.get("kind") != KIND:
-        raise CheckpointError(f"{path}: not a harness method checkpoint")
-    if ckpt.get("method") != method:
-        raise CheckpointError(f"{path}: a checkpoint of method {ckpt.get('method')!r}, not {method!r}")
-    if "model" in ckpt and "opt" in ckpt:
-        raise CheckpointError(f"{path}: an unfinished training run (resume it with `harness train`)")
-    return ckpt
+    return read_final(path, method)
 
 
 class MIND:

@@ -8,29 +8,27 @@ same batches and noise as an uninterrupted one.
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from harness.data.episodes import PhysDataset
 from harness.data.windows import WindowDataset, WindowSpec, whole_sequences
-from harness.io import atomic_path
 from harness.text import load_backbone
+from methods.common.checkpoint import FINAL, KIND, LAST
+from methods.common.checkpoint import save as save_checkpoint
 from methods.common.ema import EMA
 from methods.common.text import TokenCache
+from methods.common.workspace import Stage, Workspace, cosine_warmup
 from methods.mind.actions import ActionCodec, fit_delta
 from methods.mind.config import MINDConfig
 from methods.mind.model import MINDModel
 from methods.mind.vae import IntentVAE
 
-KIND = "harness.method/1"
 METHOD = "mind"
-LAST, FINAL = "last.pt", "model.pt"
+__all__ = ["FINAL", "KIND", "LAST", "METHOD", "Trainer", "train"]
 #: training windows whose chunks give the delta action space its statistics
 DELTA_FIT_WINDOWS = 16384
 
@@ -94,29 +92,14 @@ class Batches:
         return out
 
 
-def _lr(it: int, cfg: MINDConfig, base: float, total: int) -> float:
-    if it < cfg.warmup:
-        return base * (it + 1) / cfg.warmup
-    frac = (it - cfg.warmup) / max(1, total - cfg.warmup)
-    return base * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0))))
-
-
-def _seed(cfg: MINDConfig, stage: int, it: int) -> tuple[np.random.Generator, int]:
-    ss = np.random.SeedSequence([cfg.seed, stage, it])
-    return np.random.default_rng(ss), int(ss.generate_state(1, np.uint64)[0] % (2**63))
-
-
 class Trainer:
+    """MIND's training on the shared workspace (``methods.common.workspace``): stage 0 the
+    intent VAE, stage 1 HIP, IIP and ADiT jointly."""
+
     def __init__(
         self, data: PhysDataset, cfg: MINDConfig, out: Path, progress: bool, provenance: dict | None
     ):
-        self.data, self.cfg, self.out, self.progress, self.provenance = (
-            data,
-            cfg,
-            Path(out),
-            progress,
-            provenance,
-        )
+        self.data, self.cfg, self.out = data, cfg, Path(out)
         self.backbone = load_backbone(cfg.text_encoder)
         self.cache = TokenCache(self.backbone)
         self.batches = Batches(data, cfg, self.cache)
@@ -137,106 +120,69 @@ class Trainer:
         )
         self.latent_mean = torch.zeros(cfg.latent_dim if cfg.use_vae else 358)
         self.latent_std = torch.ones_like(self.latent_mean)
-        self.stage, self.it, self.seconds = 0, 0, 0.0
-        self.history: list[dict] = []
         self.key = {"config": cfg.to_dict(), "data_hash": data.data_hash}
+        self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
 
-    # -------------------------------------------------------------- checkpoints
-    def state(self, final: bool = False) -> dict:
-        return {
-            "kind": KIND, "method": METHOD, "key": self.key, "config": self.cfg.to_dict(),
-            "data_hash": self.data.data_hash, "stats": self.data.stats, "text_width": self.backbone.width,
-            "vae": self.vae.state_dict() if self.vae is not None else None,
+    # -------------------------------------------------------------- checkpoints (Trainable)
+    def payload(self, final: bool) -> dict:
+        out = {
+            "config": self.cfg.to_dict(), "data_hash": self.data.data_hash, "stats": self.data.stats,
+            "text_width": self.backbone.width, "vae": self.vae.state_dict() if self.vae is not None else None,
             "ema": self.ema.model.state_dict(), "latent_mean": self.latent_mean, "latent_std": self.latent_std,
             "action_delta": self.batches.delta,
-            "stage": self.stage, "iteration": self.it, "train_seconds": self.seconds, "history": self.history,
-            "provenance": self.provenance,
-            **({} if final else {
-                "model": self.model.state_dict(), "opt": self.opt.state_dict(),
-                "ema_extra": {d: e.model.state_dict() for d, e in self.extra.items()},
-                "vae_opt": self.vae_opt.state_dict() if self.vae_opt is not None else None,
-            }),
         }  # fmt: skip
+        if not final:
+            out["resume"] = {
+                "model": self.model.state_dict(), "opt": self.opt.state_dict(),
+                "ema_extra": {str(d): e.model.state_dict() for d, e in self.extra.items()},
+                "vae_opt": self.vae_opt.state_dict() if self.vae_opt is not None else None,
+            }  # fmt: skip
+        return out
 
-    def save(self, name: str, final: bool = False) -> Path:
-        path = self.out / name
-        with atomic_path(path) as tmp:
-            torch.save(self.state(final), tmp)
-        return path
+    def restore(self, ckpt: dict) -> None:
+        state = ckpt["resume"]
+        if self.vae is not None:
+            self.vae.load_state_dict(ckpt["vae"])
+            self.vae_opt.load_state_dict(state["vae_opt"])
+        self.model.load_state_dict(state["model"])
+        self.ema.model.load_state_dict(ckpt["ema"])
+        for d, e in self.extra.items():
+            e.model.load_state_dict(state["ema_extra"][str(d)])
+        self.opt.load_state_dict(state["opt"])
+        self.latent_mean, self.latent_std = ckpt["latent_mean"], ckpt["latent_std"]
 
-    def _save_extra(self) -> None:
+    def _save_extra(self, final: dict) -> None:
         """``model_ema<d>.pt`` per extra decay: the final checkpoint as if trained with
         ``ema_decay = d`` and no extras (same config and key otherwise)."""
-        final = self.state(final=True)
         for d, e in self.extra.items():
             cfg = replace(self.cfg, ema_decay=d, ema_extra=())
             ckpt = {**final, "config": cfg.to_dict(), "key": {**self.key, "config": cfg.to_dict()},
                     "ema": e.model.state_dict()}  # fmt: skip
-            with atomic_path(self.out / f"model_ema{d:g}.pt") as tmp:
-                torch.save(ckpt, tmp)
-
-    def resume(self) -> bool:
-        path = self.out / LAST
-        if not path.exists():
-            return False
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        if ckpt.get("key") != self.key:
-            raise ValueError(
-                f"{path}: an interrupted run of another config or dataset; use a new --out or delete it"
-            )
-        if self.vae is not None:
-            self.vae.load_state_dict(ckpt["vae"])
-            self.vae_opt.load_state_dict(ckpt["vae_opt"])
-        self.model.load_state_dict(ckpt["model"])
-        self.ema.model.load_state_dict(ckpt["ema"])
-        for d, e in self.extra.items():
-            e.model.load_state_dict(ckpt["ema_extra"][d])
-        self.opt.load_state_dict(ckpt["opt"])
-        self.latent_mean, self.latent_std = ckpt["latent_mean"], ckpt["latent_std"]
-        self.stage, self.it, self.seconds, self.history = (
-            ckpt["stage"],
-            ckpt["iteration"],
-            ckpt["train_seconds"],
-            ckpt["history"],
-        )
-        if self.progress:
-            print(f"resuming {self.out}: stage {self.stage}, iteration {self.it}")
-        return True
+            save_checkpoint(self.out / f"model_ema{d:g}.pt", ckpt)
 
     # -------------------------------------------------------------- stages
-    def _vae_stage(self) -> None:
+    def _vae_step(self, it: int, rng: np.random.Generator) -> dict[str, float]:
         cfg = self.cfg
-        bar = tqdm(total=cfg.vae_iters, initial=self.it, desc="intent VAE", disable=not self.progress)
         n_whole = int(round(cfg.vae_whole_fraction * cfg.vae_batch))
-        while self.it < cfg.vae_iters:
-            t0 = time.perf_counter()
-            rng, tseed = _seed(cfg, 0, self.it)
-            torch.manual_seed(tseed)
-            b = self.batches.sample(rng, cfg.vae_batch - n_whole, self.it)
-            x = b["future"]
-            if n_whole:
-                x = torch.cat([x, self.batches.whole[rng.integers(len(self.batches.whole), size=n_whole)]])
-            for g in self.vae_opt.param_groups:
-                g["lr"] = _lr(self.it, cfg, cfg.vae_lr, cfg.vae_iters)
-            loss, info = self.vae.loss(x, cfg.kl_weight)
-            self.vae_opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.vae.parameters(), cfg.grad_clip)
-            self.vae_opt.step()
-            self.it += 1
-            self.seconds += time.perf_counter() - t0
-            bar.update(1)
-            if self.it % 50 == 0:
-                bar.set_postfix(mse=f"{info['mse']:.4f}")
-            if self.it % cfg.checkpoint_every == 0 or self.it == cfg.vae_iters:
-                self.history.append({"stage": "vae", "iteration": self.it, **info})
-                self.save(LAST)
-        bar.close()
+        b = self.batches.sample(rng, cfg.vae_batch - n_whole, it)
+        x = b["future"]
+        if n_whole:
+            x = torch.cat([x, self.batches.whole[rng.integers(len(self.batches.whole), size=n_whole)]])
+        for g in self.vae_opt.param_groups:
+            g["lr"] = _lr(it, cfg, cfg.vae_lr, cfg.vae_iters)
+        loss, info = self.vae.loss(x, cfg.kl_weight)
+        self.vae_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.vae.parameters(), cfg.grad_clip)
+        self.vae_opt.step()
+        return info
 
     @torch.no_grad()
     def _latent_stats(self) -> None:
         """Per-dimension mean and std of the VAE means over training windows and sequences,
         so that the diffusion models see unit-scale intents."""
+        if self.vae is None:
+            return
         rng = np.random.default_rng([self.cfg.seed, 99])
         b = self.batches.sample(rng, 2048, 0)
         z = torch.cat([self.vae.encode(b["future"])[0].reshape(-1, self.cfg.latent_dim),
@@ -249,70 +195,51 @@ class Trainer:
             return states
         return (self.vae.encode(states)[0] - self.latent_mean) / self.latent_std
 
-    def _joint_stage(self, stop_after: int | None = None) -> None:
+    def _joint_step(self, it: int, rng: np.random.Generator) -> dict[str, float]:
         cfg = self.cfg
-        end = cfg.iters if stop_after is None else min(cfg.iters, int(stop_after))
         if self.vae is not None:
             self.vae.eval().requires_grad_(False)  # frozen: only its encoder is used from here on
-        bar = tqdm(total=cfg.iters, initial=self.it, desc="MIND (HIP+IIP+ADiT)", disable=not self.progress)
-        while self.it < end:
-            t0 = time.perf_counter()
-            rng, tseed = _seed(cfg, 1, self.it)
-            torch.manual_seed(tseed)
-            b = self.batches.sample(rng, cfg.batch, self.it)
-            if cfg.history_noise > 0:
-                b["history"] = b["history"] + cfg.history_noise * torch.randn_like(b["history"])
-            batch = {
-                "text_tokens": b["text_tokens"], "text_mask": b["text_mask"],
-                "text_on": torch.rand(cfg.batch) >= cfg.text_mask_prob,
-                "history": b["history"], "actions": b["actions"], "action_mask": b["action_mask"],
-            }  # fmt: skip
-            if cfg.elapsed_time:
-                batch["frame"] = b["frame"]
-            if cfg.use_hip:
-                batch["hip_x0"] = self._intent(b["whole"])
-            if cfg.use_iip:
-                batch["iip_x0"], batch["hist_latent"] = self._intent(b["future"]), self._intent(b["history"])
-            for g in self.opt.param_groups:
-                g["lr"] = _lr(self.it, cfg, cfg.lr, cfg.iters)
-            self.model.train()
-            losses = self.model.losses(batch)
-            self.opt.zero_grad(set_to_none=True)
-            losses["total"].backward()
-            torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
-            self.opt.step()
-            for e in (self.ema, *self.extra.values()):
-                e.update(self.model)
-            self.it += 1
-            self.seconds += time.perf_counter() - t0
-            bar.update(1)
-            if self.it % 20 == 0:
-                bar.set_postfix({k: f"{v.item():.4f}" for k, v in losses.items()})
-            if self.it % cfg.checkpoint_every == 0 or self.it == end:
-                self.history.append(
-                    {"stage": "joint", "iteration": self.it, **{k: v.item() for k, v in losses.items()}}
-                )
-                self.save(LAST)
-        bar.close()
+        b = self.batches.sample(rng, cfg.batch, it)
+        if cfg.history_noise > 0:
+            b["history"] = b["history"] + cfg.history_noise * torch.randn_like(b["history"])
+        batch = {
+            "text_tokens": b["text_tokens"], "text_mask": b["text_mask"],
+            "text_on": torch.rand(cfg.batch) >= cfg.text_mask_prob,
+            "history": b["history"], "actions": b["actions"], "action_mask": b["action_mask"],
+        }  # fmt: skip
+        if cfg.elapsed_time:
+            batch["frame"] = b["frame"]
+        if cfg.use_hip:
+            batch["hip_x0"] = self._intent(b["whole"])
+        if cfg.use_iip:
+            batch["iip_x0"], batch["hist_latent"] = self._intent(b["future"]), self._intent(b["history"])
+        for g in self.opt.param_groups:
+            g["lr"] = _lr(it, cfg, cfg.lr, cfg.iters)
+        self.model.train()
+        losses = self.model.losses(batch)
+        self.opt.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
+        self.opt.step()
+        for e in (self.ema, *self.extra.values()):
+            e.update(self.model)
+        return {k: v.item() for k, v in losses.items()}
 
     def run(self, stop_after: int | None = None) -> Path | None:
         """Train to the end (returns the final checkpoint), or, with ``stop_after``, only up
         to that joint iteration (returns None; a rerun continues from ``last.pt``)."""
-        self.out.mkdir(parents=True, exist_ok=True)
-        self.resume()
-        if self.stage == 0:
-            if self.vae is not None:
-                self._vae_stage()
-                self._latent_stats()
-            self.stage, self.it = 1, 0
-            self.save(LAST)
-        self._joint_stage(stop_after)
-        if self.it < self.cfg.iters:
-            return None
-        path = self.save(FINAL, final=True)
-        self._save_extra()
-        (self.out / LAST).unlink(missing_ok=True)
-        return path
+        cfg = self.cfg
+        stages = [
+            Stage("vae", "intent VAE", cfg.vae_iters if self.vae is not None else 0, self._vae_step,
+                  cfg.checkpoint_every, postfix_every=50, postfix=lambda info: {"mse": f"{info['mse']:.4f}"},
+                  after=self._latent_stats),
+            Stage("joint", "MIND (HIP+IIP+ADiT)", cfg.iters, self._joint_step, cfg.checkpoint_every),
+        ]  # fmt: skip
+        return self.workspace.run(stages, self, stop_after, final_extra=self._save_extra)
+
+
+def _lr(it: int, cfg: MINDConfig, base: float, total: int) -> float:
+    return cosine_warmup(it, cfg.warmup, total, base, floor=0.1)
 
 
 def train(data: PhysDataset, cfg: MINDConfig, out: Path, progress: bool = True, provenance: dict | None = None,
