@@ -40,7 +40,9 @@ examples:
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The whole parser; ``argv`` (the command line to parse) picks the method whose own
+    sampling options ``harness run`` lists."""
     from evaluators import commands as evaluator_commands
     from harness import method_commands, reproduce
     from harness.expert import commands as expert_commands
@@ -61,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     motion_commands.add_parser(sub)
     expert_commands.add_parser(sub)
     evaluator_commands.add_parsers(sub)
-    method_commands.add_parsers(sub)
+    method_commands.add_parsers(sub, argv)
     render.add_parser(sub)
     return parser
 
@@ -69,9 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from harness.provenance import set_command
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
-    set_command(sys.argv[1:] if argv is None else argv)
+    set_command(argv)
     try:
         return args.func(args)
     except ValueError as err:  # bad input: a message, not a traceback

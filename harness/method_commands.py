@@ -4,7 +4,6 @@ commands behind them."""
 from __future__ import annotations
 
 import argparse
-import inspect
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -12,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from harness.cli_args import (
-    non_negative_float,
     non_negative_int,
     parse_sets,
     positive_int,
@@ -165,12 +163,8 @@ class RunOptions:
     protocol: str = "quick"
     reps: int | None = None
     evaluator: str | None = None
-    guidance: float | None = None
-    action_guidance: float | None = None
-    sample_steps: int | None = None
-    execute: int | None = None
-    temperature: float | None = None
-    overlap: int | None = None
+    #: the method's own sampling options that were given (``Method.sampling_options``)
+    sampling: dict = field(default_factory=dict)
     batch: int = 128
     seed: int = 0
     max_items: int | None = None
@@ -183,13 +177,12 @@ class RunOptions:
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunOptions:
+        given = {o.name: getattr(args, o.name) for o in _method_options(args.method)}
         return cls(
             method=args.method, ckpt=args.ckpt, out=args.out, protocol=args.protocol, reps=args.reps,
-            evaluator=args.evaluator, guidance=args.guidance, action_guidance=args.action_guidance,
-            sample_steps=args.sample_steps, execute=args.execute, temperature=args.temperature,
-            overlap=args.overlap, batch=args.batch, seed=args.seed, max_items=args.max_items,
-            mm_texts=args.mm_texts, mm_gens=args.mm_gens, split=args.split, data=args.data,
-            progress=not args.quiet,
+            evaluator=args.evaluator, sampling={k: v for k, v in given.items() if v is not None}, batch=args.batch,
+            seed=args.seed, max_items=args.max_items, mm_texts=args.mm_texts, mm_gens=args.mm_gens,
+            split=args.split, data=args.data, progress=not args.quiet,
         )  # fmt: skip
 
     @property
@@ -207,14 +200,16 @@ class RunOptions:
             return base
         return Protocol(f"{base.name} (modified)", reps, mm_texts, mm_gens, "")
 
-    def sampling(self) -> dict:
-        """The method-specific inference settings that were given (a method without them
-        still loads when they are not)."""
-        given = {
-            "action_guidance": self.action_guidance, "sample_steps": self.sample_steps, "execute": self.execute,
-            "temperature": self.temperature, "overlap": self.overlap,
-        }  # fmt: skip
-        return {k: v for k, v in given.items() if v is not None}
+
+def _method_options(method: str) -> tuple:
+    """The sampling options ``method`` declares (none for an unknown method: the command
+    then says it is unknown)."""
+    from harness.methods import load_method
+
+    try:
+        return tuple(load_method(method).sampling_options)
+    except ValueError:
+        return ()
 
 
 def run_method(opts: RunOptions) -> dict:
@@ -236,12 +231,19 @@ def run_method(opts: RunOptions) -> dict:
         raise ValueError(f"--mm-texts must be >= 0, got {protocol.mm_texts}")
     if opts.split not in ("test", "val"):
         raise ValueError(f"--split {opts.split!r}: 'test' or 'val'")
-    for flag, w in (("--guidance", opts.guidance), ("--action-guidance", opts.action_guidance)):
-        if w is not None and w < 0:
-            raise ValueError(f"{flag} {w}: a guidance scale must be >= 0 (0 masks the text, 1 is unguided)")
     t0 = time.perf_counter()
     method = opts.method
     cls = load_method(method)
+    declared = {o.name: o for o in cls.sampling_options}
+    unknown = sorted(set(opts.sampling) - set(declared))
+    if unknown:
+        raise ValueError(
+            f"method {method} has no {', '.join(unknown)} setting; its own: {', '.join(declared) or 'none'}"
+        )
+    for name, value in opts.sampling.items():
+        o = declared[name]
+        if o.minimum is not None and value < o.minimum:
+            raise ValueError(f"{o.flag} {value}: must be >= {o.minimum:g}")
     ckpt_path = Path(opts.ckpt) if opts.ckpt else default_checkpoint(method)
     if ckpt_path is None:
         raise ValueError(
@@ -251,11 +253,7 @@ def run_method(opts: RunOptions) -> dict:
     ev_dir = Path(opts.evaluator) if opts.evaluator else (found.parent if found else None)
     if ev_dir is None:
         raise ValueError("no evaluator: pass --evaluator, or train one with `harness train-evaluator`")
-    extra = opts.sampling()
-    unsupported = sorted(set(extra) - set(inspect.signature(cls.load).parameters))
-    if unsupported:
-        raise ValueError(f"method {method} has no {', '.join(unsupported)} setting")
-    policy = cls.load(ckpt_path, guidance=opts.guidance, **extra)
+    policy = cls.load(ckpt_path, **opts.sampling)
     ev = Evaluator.load(ev_dir)
     reference = None
     if opts.split == "val":
@@ -282,7 +280,7 @@ def run_method(opts: RunOptions) -> dict:
     out_dir = opts.out_dir
     write_rollouts(out_dir, rolls, {
         "method": method, "checkpoint": str(ckpt_path), "config": policy.checkpoint.get("config"),
-        "data_hash": policy.checkpoint.get("data_hash"), "guidance": policy.guidance, "provenance": prov,
+        "data_hash": policy.checkpoint.get("data_hash"), "sampling": dict(policy.options), "provenance": prov,
         "split": opts.split, "protocol": protocol.to_dict(),
     })  # fmt: skip
     rollout_seconds = time.perf_counter() - t0
@@ -292,12 +290,7 @@ def run_method(opts: RunOptions) -> dict:
         log_rollout_set(load_rollouts(out_dir), out_dir / "rollouts.rrd", limit=opts.rrd_rollouts)
     )
     summary["split"] = opts.split
-    summary["guidance"] = policy.guidance
-    summary["action_guidance"] = getattr(policy, "action_guidance", policy.guidance)
-    summary["sample_steps"] = getattr(policy, "sample_steps", None)
-    summary["execute"] = int(policy.chunk)
-    summary["temperature"] = getattr(policy, "temperature", None)
-    summary["overlap"] = getattr(policy, "overlap", None)
+    summary["sampling"] = dict(policy.options)  # every option in force, defaults filled in
     summary["checkpoint"] = str(ckpt_path)
     summary["rollout_seconds"] = rollout_seconds
     summary["wall_seconds"] = time.perf_counter() - t0
@@ -323,7 +316,9 @@ def _train_main(args: argparse.Namespace) -> int:
 def _run_main(args: argparse.Namespace) -> int:
     torch_threads()
     summary = run_method(RunOptions.from_args(args))
-    print_json(summary, ("method", "protocol", "metrics", "physics", "fall_rate", "rrd", "wall_seconds"))
+    print_json(
+        summary, ("method", "protocol", "sampling", "metrics", "physics", "fall_rate", "rrd", "wall_seconds")
+    )
     return 0
 
 
@@ -332,7 +327,19 @@ def _replay_main(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parsers(sub) -> None:
+def _method_from_argv(argv: list[str] | None) -> str:
+    """The ``--method`` of a command line (default mind), before it is parsed: the run
+    parser's flags are the chosen method's own sampling options."""
+    argv = list(argv or [])
+    for i, a in enumerate(argv):
+        if a == "--method" and i + 1 < len(argv):
+            return argv[i + 1]
+        if a.startswith("--method="):
+            return a.split("=", 1)[1]
+    return "mind"
+
+
+def add_parsers(sub, argv: list[str] | None = None) -> None:
     tr = sub.add_parser(
         "train",
         help="train a method (behaviour cloning on the Phys-GT dataset)",
@@ -377,35 +384,6 @@ def add_parsers(sub) -> None:
         help="replications for the CIs (default: the protocol's, quick 2, paper 20)",
     )
     run.add_argument(
-        "--guidance", type=float,
-        help="classifier-free guidance scale (default: the config's); 0 masks the text everywhere",
-    )  # fmt: skip
-    run.add_argument(
-        "--action-guidance", type=float, metavar="W",
-        help="guidance scale of the action model only, where a method has one (MIND's ADiT; default: "
-        "the config's action_guidance, else --guidance)",
-    )  # fmt: skip
-    run.add_argument(
-        "--sample-steps", type=positive_int, metavar="N",
-        help="diffusion sampling (DDIM) steps, where a method has them (default: the config's)",
-    )  # fmt: skip
-    run.add_argument(
-        "--execute", type=positive_int, metavar="N",
-        help="actions of each predicted chunk executed before the policy is asked again, where a "
-        "method predicts chunks (MIND; default: the config's, else the whole chunk)",
-    )  # fmt: skip
-    run.add_argument(
-        "--overlap", type=non_negative_int, metavar="N",
-        help="leading actions of each new chunk fixed to those the previous chunk predicted but did not "
-        "execute, the rest sampled to agree with them (MIND, inpainting; needs --execute + N <= chunk; "
-        "default: the config's, 0 = independent chunks)",
-    )  # fmt: skip
-    run.add_argument(
-        "--temperature", type=non_negative_float, metavar="T",
-        help="std of the noise diffusion sampling starts from, where a method samples by diffusion "
-        "(MIND; default: the config's, 1 = the trained distribution; 0 = deterministic)",
-    )  # fmt: skip
-    run.add_argument(
         "--split", choices=("test", "val"), default="test",
         help="test: the evaluator's Phys-GT test captions (the reported numbers); val: the validation "
         "captions of --data, with their Phys-GT as the FID reference, for choosing settings",
@@ -425,6 +403,12 @@ def add_parsers(sub) -> None:
         "--mm-gens", type=positive_int, metavar="N", help="generations per MModality text (default 30)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    method = _method_from_argv(argv)
+    options = run.add_argument_group(
+        f"sampling options of method {method} (harness run --method NAME --help: another's)"
+    )
+    for o in _method_options(method):
+        options.add_argument(o.flag, type=o.type, metavar=o.metavar, help=o.help)
     run.set_defaults(func=_run_main)
 
     rp = sub.add_parser("replay", help="write saved rollouts to a rerun recording with their captions")

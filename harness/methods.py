@@ -3,23 +3,34 @@
 A method maps (text, state history) to actions and nothing else: the harness owns the env,
 the rollout loop and the metrics. A plugin is a class with
 
-* ``name``: its registry name; ``config_class``: its typed config dataclass;
+* ``name``: its registry name; ``config_class``: its typed config dataclass (one TOML file
+  per size in ``configs/<name>/``);
+* ``sampling_options``: the inference settings ``load`` takes (``SamplingOption``: name,
+  type, help; None as a value means "the checkpoint config's"); the CLI builds
+  ``harness run --method NAME``'s flags from them, so ``--help`` lists the method's own;
 * ``train(data, cfg, out, progress=True, provenance=None, stop_after=None) -> Path | None``:
-  behaviour cloning on a ``PhysDataset``; writes checkpoints under ``out`` (resumable) and
-  returns the final one (None when ``stop_after`` iterations ended this invocation early);
+  behaviour cloning on a ``PhysDataset`` (on the shared workspace,
+  ``methods.common.workspace``); writes checkpoints under ``out`` (resumable) and returns
+  the final one (None when ``stop_after`` iterations ended this invocation early);
 * ``load(checkpoint, **sampling) -> Policy``: a batched closed-loop policy.
 
 A ``Policy`` has ``history`` (states it wants, h) and ``chunk`` (actions it returns per
-call), and two methods: ``begin(texts, initial_states, seed)`` once per batch of episodes, then
+call), ``checkpoint`` (the metadata of what it loaded: at least ``config`` and
+``data_hash``), ``options`` (every sampling option in force, defaults filled in), and two
+methods: ``begin(texts, initial_states, seed)`` once per batch of episodes, then
 ``act(state_history) -> actions`` with state_history (B, h, 358) raw states, oldest first,
 and actions (B, chunk, 69) PD targets in radians. A policy with a clock (MIND's
 ``elapsed_time``) also has ``frame`` (B,) int: the index in its episode of the newest state
 of the next ``act``'s history. It counts it itself from ``begin``, as the rollout loop runs
 every returned action; tools that ask from other frames (teacher forcing, DAgger) set it.
+
+A new method is one folder under ``methods/``: config dataclass, model, plugin, one TOML per
+size, and one line in the entry-point group of ``pyproject.toml``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Protocol
@@ -28,12 +39,29 @@ import numpy as np
 
 GROUP = "harness.methods"
 #: methods of this source tree, for a checkout that was never pip-installed
-_BUILTIN = {"mind": "methods.mind.plugin:MIND"}
+_BUILTIN = {"mind": "methods.mind.plugin:MIND", "pdp": "methods.pdp.plugin:PDP"}
+
+
+@dataclass(frozen=True)
+class SamplingOption:
+    """One inference setting a method's ``load`` takes; the CLI flag is ``--name-with-dashes``."""
+
+    name: str
+    type: type  # int or float
+    help: str
+    metavar: str = "X"
+    minimum: float | None = None  # refused below this (by the CLI, naming the flag)
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
 
 
 class Policy(Protocol):
     history: int
     chunk: int
+    checkpoint: dict
+    options: dict
 
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         """Start B episodes: captions (B,), initial states (B, 358), a seed for sampling."""
@@ -45,6 +73,7 @@ class Policy(Protocol):
 class Method(Protocol):
     name: str
     config_class: type
+    sampling_options: tuple[SamplingOption, ...]
 
     @classmethod
     def train(

@@ -92,7 +92,7 @@ class Stage:
 def _parse(argv: list[str]) -> argparse.Namespace:
     from harness.cli import build_parser
 
-    return build_parser().parse_args(argv)
+    return build_parser(argv).parse_args(argv)
 
 
 def _motions_config(argv: list[str]) -> dict:

@@ -335,9 +335,11 @@ def test_bad_method_config_and_checkpoint_are_clear_errors(trained, tmp_path, ca
     code, err = _exit(["train", "--method", "mind", "--set", "text_cond=film"], capsys)
     assert code == 2 and "text_cond 'film'" in err
     code, err = _exit(["run", "--method", "mind", "--guidance", "-2"], capsys)
-    assert code == 2 and "--guidance -2.0: a guidance scale must be >= 0" in err
+    assert code == 2 and "--guidance -2.0: must be >= 0" in err
     code, err = _exit(["run", "--method", "mind", "--temperature", "-1"], capsys)
-    assert code == 2 and "argument --temperature: must be >= 0, got -1" in err
+    assert code == 2 and "--temperature -1.0: must be >= 0" in err
+    code, err = _exit(["run", "--method", "mind", "--no-such-option", "1"], capsys)
+    assert code == 2 and "unrecognized arguments: --no-such-option" in err
     code, err = _exit(["train", "--method", "mind", "--set", "action_guidance=fast"], capsys)
     assert code == 2 and "MINDConfig.action_guidance expects float, got 'fast'" in err
     code, err = _exit(["train", "--method", "mind", "--set", "action_guidance=-1"], capsys)
@@ -396,7 +398,11 @@ def test_harness_run_end_to_end(data, trained, tmp_path, capsys):
             "--reps", "1", "--quiet", "--split", "val", "--data", str(data.root), "--action-guidance", "1"]  # fmt: skip
     assert main(argv) == 0
     vs = json.loads((val / "summary.json").read_text())
-    assert vs["split"] == "val" and vs["action_guidance"] == 1.0 and vs["guidance"] == 3.5
+    assert (
+        vs["split"] == "val"
+        and vs["sampling"]["action_guidance"] == 1.0
+        and vs["sampling"]["guidance"] == 3.5
+    )
     val_clips = sorted(data.split_episodes("val", clean_only=True)["clip_id"])
     assert sorted(load_rollouts(val).table["clip_id"]) == val_clips
     # the FID reference of a val run embeds the val Phys-GT episodes, in the items' order

@@ -91,3 +91,42 @@ class Diffusion:
                 eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt().clamp_min(1e-8)
                 x = ab_next.sqrt() * x0 + (1 - ab_next).sqrt() * eps
         return x0, hidden, hidden_u
+
+    def ddpm_sample(
+        self,
+        denoise: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor],
+        shape: tuple[int, ...],
+        guidance: float,
+        generator: torch.Generator | None = None,
+        clip: float | None = None,
+    ) -> torch.Tensor:
+        """Ancestral DDPM over every one of the ``train_steps`` levels, as diffusers'
+        DDPMScheduler with ``prediction_type="sample"`` and ``variance_type="fixed_small"``
+        (Diffusion Policy's and PDP's sampler): at level k, x0 = denoise(x_k, k, text_on)
+        (clipped to ``clip``), x_{k-1} ~ N(posterior mean of (x0, x_k), beta~_k). ``denoise``
+        returns x0 only. Guidance as in ``sample``."""
+        b = shape[0]
+        x = torch.randn(shape, generator=generator)
+        x0 = x
+        for k in range(self.train_steps - 1, -1, -1):
+            ks = torch.full((b,), k, dtype=torch.long)
+            if guidance in (0.0, 1.0):
+                x0 = denoise(x, ks, torch.full((b,), guidance == 1.0))
+            else:
+                on = torch.cat([torch.ones(b, dtype=torch.bool), torch.zeros(b, dtype=torch.bool)])
+                both = denoise(torch.cat([x, x]), torch.cat([ks, ks]), on)
+                x0 = both[b:] + guidance * (both[:b] - both[b:])
+            if clip is not None:
+                x0 = x0.clamp(-clip, clip)
+            ab = self.alpha_bar[k]
+            ab_prev = self.alpha_bar[k - 1] if k > 0 else torch.tensor(1.0)
+            beta = 1 - ab / ab_prev
+            mean = (ab_prev.sqrt() * beta / (1 - ab)) * x0 + (
+                (1 - beta).sqrt() * (1 - ab_prev) / (1 - ab)
+            ) * x
+            if k > 0:
+                var = ((1 - ab_prev) / (1 - ab) * beta).clamp_min(1e-20)
+                x = mean + var.sqrt() * torch.randn(shape, generator=generator)
+            else:
+                x = mean
+        return x

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from harness.methods import SamplingOption
 from methods.common.checkpoint import CheckpointError
 from methods.mind.config import MINDConfig
 
@@ -20,6 +21,20 @@ def read_checkpoint(path: str | Path, method: str = "mind") -> dict:
 class MIND:
     name = "mind"
     config_class = MINDConfig
+    sampling_options = (
+        SamplingOption("guidance", float, "classifier-free guidance scale of HIP, IIP and ADiT (default: the "
+                       "config's); 0 masks the text everywhere, 1 is unguided", "W", 0.0),
+        SamplingOption("action_guidance", float, "ADiT's own guidance scale (default: the config's "
+                       "action_guidance, else --guidance)", "W", 0.0),
+        SamplingOption("sample_steps", int, "DDIM sampling steps (default: the config's)", "N", 1),
+        SamplingOption("execute", int, "actions of each predicted chunk executed before the policy is asked "
+                       "again (default: the config's, else the whole chunk)", "N", 1),
+        SamplingOption("overlap", int, "leading actions of each chunk fixed to those the previous chunk "
+                       "predicted but did not execute, the rest inpainted (needs execute + N <= chunk; default: "
+                       "the config's, 0 = independent chunks)", "N", 0),
+        SamplingOption("temperature", float, "std of the noise sampling starts from (default: the config's, "
+                       "1 = the trained distribution, 0 = deterministic)", "T", 0.0),
+    )  # fmt: skip
 
     @classmethod
     def train(cls, data, cfg: MINDConfig, out: Path, progress: bool = True, provenance: dict | None = None,

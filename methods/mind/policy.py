@@ -56,6 +56,13 @@ class MINDPolicy:
         # them all); tools that ask from other frames (teacher forcing, DAgger) set it
         self.frame = np.zeros(0, np.int64)
 
+    @property
+    def options(self) -> dict:
+        """The sampling options in force (``MIND.sampling_options``)."""
+        return {"guidance": self.guidance, "action_guidance": self.action_guidance,
+                "sample_steps": self.sample_steps, "execute": int(self.chunk), "overlap": self.overlap,
+                "temperature": self.temperature}  # fmt: skip
+
     # the guided passes run the text and text-masked branches as one batch of 2B
     def _pick(self, c, u, on: torch.Tensor):
         if c is None:
