@@ -1,10 +1,10 @@
-"""MIND's policy latency per control step on CPU, and the real-time factor of closed-loop
-rollouts (policy + physics).
+"""Each method's policy latency per control step on CPU, and the real-time factor of
+closed-loop rollouts (policy + physics).
 
-Latency is the time of one ``act`` call (IIP + ADiT, DDIM with CFG, VAE encoding of the
-history) divided by the chunk of actions it returns. Weights are freshly initialised: the
-cost of a forward pass does not depend on their values. One torch thread, so the figure is
-per core (bar: the cpu config at batch 1 runs >= 30 control steps per second).
+Latency is the time of one ``act`` call (MIND: IIP + ADiT, DDIM with CFG, VAE encoding of the
+history; PDP: 10 ancestral DDPM passes of its encoder-decoder) divided by the chunk of
+actions it returns. Weights are freshly initialised: the cost of a forward pass does not
+depend on their values. One torch thread, so the figure is per core.
 """
 
 from __future__ import annotations
@@ -27,7 +27,24 @@ from methods.mind.vae import IntentVAE
 _CACHE = {}
 
 
-def _policy(name: str) -> MINDPolicy:
+def _pdp_policy(name: str):
+    from methods.common.normalize import MinMax
+    from methods.pdp.config import PDPConfig
+    from methods.pdp.model import PDPModel
+    from methods.pdp.policy import PDPPolicy
+
+    cfg = load(PDPConfig, config_path("pdp", name))
+    torch.manual_seed(0)
+    backbone = load_backbone(cfg.text_encoder)
+    norm = (MinMax(-np.ones(358), np.ones(358)), MinMax(-np.ones(69), np.ones(69)))
+    return PDPPolicy(cfg, PDPModel(cfg, backbone.width), *norm, backbone)
+
+
+def _policy(name: str, method: str = "mind"):
+    if method == "pdp":
+        if ("pdp", name) not in _CACHE:
+            _CACHE[("pdp", name)] = _pdp_policy(name)
+        return _CACHE[("pdp", name)]
     if name not in _CACHE:
         cfg = load(MINDConfig, config_path("mind", name))
         torch.manual_seed(0)
@@ -47,9 +64,10 @@ def _policy(name: str) -> MINDPolicy:
 
 @pytest.mark.parametrize("batch", [1, 32])
 @pytest.mark.parametrize("config", ["cpu", "paper"])
-def test_policy_latency(benchmark, config, batch):
+@pytest.mark.parametrize("method", ["mind", "pdp"])
+def test_policy_latency(benchmark, method, config, batch):
     torch.set_num_threads(1)
-    policy = _policy(config)
+    policy = _policy(config, method)
     hist = np.zeros((batch, policy.history, 358))
     with torch.inference_mode():
         policy.begin(["a person walks forward and waves"] * batch, hist[:, -1], 0)
@@ -63,10 +81,11 @@ def test_policy_latency(benchmark, config, batch):
 
 
 @pytest.mark.parametrize("batch", [1, 32])
-def test_closed_loop_real_time_factor(benchmark, batch):
+@pytest.mark.parametrize("method", ["mind", "pdp"])
+def test_closed_loop_real_time_factor(benchmark, method, batch):
     """cpu config, 2 s episodes: simulated seconds per wall second (policy + physics)."""
     torch.set_num_threads(1)
-    policy = _policy("cpu")
+    policy = _policy("cpu", method)
     items = [Item("a person waves", 60)] * batch
     benchmark.pedantic(
         lambda: rollout(policy, [items], batch=batch, progress=False, nthread=1), rounds=2, warmup_rounds=0

@@ -80,16 +80,18 @@ def torch_load_safe(path: str | os.PathLike) -> object:
     ``UnsafeFileError`` naming it, before any of its objects is built; an unreadable one
     ``ValueError``."""
     import pickle
+    import re
 
     import torch
 
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
-        first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(err))
+        what = f" (it asks for {found.group(1)})" if found else ""
         raise UnsafeFileError(
-            f"{path}: refused: it holds objects that loading would have to run code for, so it is not "
-            f"a checkpoint this project wrote ({first[:160]})"
+            f"{path}: refused: it holds objects other than tensors and plain types, which loading would "
+            f"have to run code for{what}; this project's checkpoints never do"
         ) from None
     except Exception as err:
         raise ValueError(f"{path}: unreadable checkpoint ({type(err).__name__}: {err})") from None

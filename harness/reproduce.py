@@ -12,7 +12,7 @@ and the output hashes of the stages it reads. ``OUT/reproduce.json`` records eac
 stage (command, key, output hash, summary path, wall time), written atomically after every
 stage; a second call skips each stage whose key and output are unchanged, and an
 interrupted stage is resumed by its own command (collection, evaluator and training resume
-where they stopped). Later stages (baselines, tables) join ``STAGES`` as they are built.
+where they stopped). The baselines join ``STAGES`` as they are built (PDP so far).
 """
 
 from __future__ import annotations
@@ -179,6 +179,19 @@ STAGES: tuple[Stage, ...] = (
         ("mind", "evaluator"), lambda o: o / "run" / "mind",
         lambda o: _sha256_files([o / "run" / "mind" / "metrics.md"]), _run_config, 240,
     ),
+    Stage(
+        "pdp",
+        lambda o, w: ["train", "--method", "pdp", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "pdp" / "cpu")],
+        ("physgt",), lambda o: o / "pdp" / "cpu",
+        lambda o: _weights_hash(o / "pdp" / "cpu" / "model.pt", ("ema",)), _train_config, 1800,
+    ),
+    Stage(
+        "run_pdp",
+        lambda o, w: ["run", "--method", "pdp", "--ckpt", str(o / "pdp" / "cpu" / "model.pt"),
+                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "pdp")],
+        ("pdp", "evaluator"), lambda o: o / "run" / "pdp",
+        lambda o: _sha256_files([o / "run" / "pdp" / "metrics.md"]), _run_config, 360,
+    ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
 
@@ -194,6 +207,9 @@ PROFILES: dict[str, dict[str, list[str]]] = {
         "mind": ["--set", "vae_iters=10", "--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5",
                  "--set", "batch=8", "--set", "vae_batch=8"],
         "run_mind": ["--reps", "1", "--batch", "64"],
+        "pdp": ["--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5", "--set", "batch=8",
+                "--set", "width=32", "--set", "dec_layers=1", "--set", "enc_layers=1"],
+        "run_pdp": ["--reps", "1", "--batch", "64"],
     },
 }  # fmt: skip
 
@@ -333,13 +349,13 @@ def _main(args: argparse.Namespace) -> int:
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "reproduce",
-        help="run the whole default pipeline (library, collection, evaluator, MIND, run), cached and resumable",
+        help="run the whole default pipeline (library, collection, evaluator, MIND, PDP, runs), cached and resumable",
         description="Every stage of the default pipeline in order, each one of the project's commands "
         "with its own defaults: " + "; ".join(f"{s.name}: harness {' '.join(s.argv(Path('OUT'), 2))}"
                                               for s in STAGES)
         + ". Each stage is cached by content (its command, resolved config and inputs' hashes): a "
         "second call skips what is up to date, and an interrupted stage resumes. OUT/reproduce.json "
-        "records every stage's command, hashes, summary and wall time. About 2 hours on 2 cores.",
+        "records every stage's command, hashes, summary and wall time. About 2.5 hours on 2 cores.",
     )  # fmt: skip
     p.add_argument("--out", default="runs", metavar="DIR", help="where every stage writes (default runs)")
     p.add_argument(
