@@ -64,6 +64,15 @@ def _weights_hash(path: Path, keys: tuple[str, ...] = ("ema", "vae", "latent_mea
     return h.hexdigest()[:16]
 
 
+def _rollouts_hash(d: Path) -> str:
+    """Hash of a rollout directory's arrays and table (their sha256s, as its manifest lists
+    them) and of its metrics: the same rollouts and numbers give the same hash."""
+    files = json.loads((d / "manifest.json").read_text())["files"]
+    h = hashlib.sha256(json.dumps(files, sort_keys=True).encode())
+    h.update((d / "metrics.md").read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _manifest_hash(d: Path) -> str:
     return json.loads((d / "manifest.json").read_text())["data_hash"]
 
@@ -177,7 +186,7 @@ STAGES: tuple[Stage, ...] = (
         lambda o, w: ["run", "--method", "mind", "--ckpt", str(o / "mind" / "cpu" / "model.pt"),
                       "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "mind")],
         ("mind", "evaluator"), lambda o: o / "run" / "mind",
-        lambda o: _sha256_files([o / "run" / "mind" / "metrics.md"]), _run_config, 240,
+        lambda o: _rollouts_hash(o / "run" / "mind"), _run_config, 240,
     ),
     Stage(
         "pdp",
@@ -190,7 +199,7 @@ STAGES: tuple[Stage, ...] = (
         lambda o, w: ["run", "--method", "pdp", "--ckpt", str(o / "pdp" / "cpu" / "model.pt"),
                       "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "pdp")],
         ("pdp", "evaluator"), lambda o: o / "run" / "pdp",
-        lambda o: _sha256_files([o / "run" / "pdp" / "metrics.md"]), _run_config, 360,
+        lambda o: _rollouts_hash(o / "run" / "pdp"), _run_config, 360,
     ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
