@@ -33,6 +33,10 @@ examples:
                                             the same with the paper's 20 replications and MModality
   harness run --method mind --split val --guidance 3.5 --out runs/val35
                                             the same on the val captions (to choose settings)
+  harness generate --text "a person waves with the right hand" --seconds 5
+                                            a caption of your own, recorded and judged
+  harness generate --text "a person walks forward" --text "a person waves" --at 3 --seconds 6
+                                            a caption sequence (the body is not reset)
   harness replay --rollouts runs/run/mind --out mind.rrd
   harness render --rollouts runs/run/mind --out mind.png --families walk_forward,wave_one_hand
                                             a picture strip of saved rollouts
@@ -44,7 +48,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The whole parser; ``argv`` (the command line to parse) picks the method whose own
     sampling options ``harness run`` lists."""
     from evaluators import commands as evaluator_commands
-    from harness import method_commands, reproduce
+    from harness import generate, method_commands, reproduce
     from harness.expert import commands as expert_commands
     from harness.motion import commands as motion_commands
     from harness.sim import commands as sim_commands
@@ -64,6 +68,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     expert_commands.add_parser(sub)
     evaluator_commands.add_parsers(sub)
     method_commands.add_parsers(sub, argv)
+    generate.add_parser(sub, argv)
     render.add_parser(sub)
     return parser
 

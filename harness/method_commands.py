@@ -201,6 +201,20 @@ class RunOptions:
         return Protocol(f"{base.name} (modified)", reps, mm_texts, mm_gens, "")
 
 
+def check_sampling(cls, sampling: dict) -> None:
+    """Sampling options given to method ``cls``: its own, within their bounds."""
+    declared = {o.name: o for o in cls.sampling_options}
+    unknown = sorted(set(sampling) - set(declared))
+    if unknown:
+        raise ValueError(
+            f"method {cls.name} has no {', '.join(unknown)} setting; its own: {', '.join(declared) or 'none'}"
+        )
+    for name, value in sampling.items():
+        o = declared[name]
+        if o.minimum is not None and value < o.minimum:
+            raise ValueError(f"{o.flag} {value}: must be >= {o.minimum:g}")
+
+
 def _method_options(method: str) -> tuple:
     """The sampling options ``method`` declares (none for an unknown method: the command
     then says it is unknown)."""

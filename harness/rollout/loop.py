@@ -24,12 +24,19 @@ from harness.sim.state import ACTION_DIM, STATE_DIM
 
 @dataclass(frozen=True)
 class Item:
-    """One test caption to answer, with the length of its clip."""
+    """One test caption to answer, with the length of its clip; ``switches`` ((frame,
+    caption), ...) change the caption during the episode (``harness generate``): at the first
+    chunk boundary at or after the frame, without resetting the body."""
 
     caption: str
     frames: int
     clip_id: str = ""
     family: str = ""
+    switches: tuple[tuple[int, str], ...] = ()
+
+    def segments(self) -> list[tuple[int, str]]:
+        """[(first frame, caption), ...] as planned (a switch lands at a chunk boundary)."""
+        return [(0, self.caption), *self.switches]
 
 
 def _batch_seed(seed: int, group: str, batch: int) -> int:
@@ -78,10 +85,24 @@ def rollout(
         fall = np.full(n, -1, np.int64)
         frames = np.array([it.frames for it in part])
         shown = 0
+        texts = [it.caption for it in part]
+        pending = [list(it.switches) for it in part]
+        switched: list[list[tuple[int, str]]] = [[(0, it.caption)] for it in part]
+        if any(pending) and not getattr(policy, "can_change_text", False):
+            raise ValueError(f"method {getattr(policy, 'method', type(policy).__name__)} cannot change its text "
+                             "mid-episode (a caption sequence needs a policy with change_text)")  # fmt: skip
         with torch.inference_mode():
-            policy.begin([it.caption for it in part], s0, _batch_seed(seed, group, b))
+            policy.begin(texts, s0, _batch_seed(seed, group, b))
             t = 1
             while t < horizon:
+                # caption switches land here, at a chunk boundary: the state at frame t - 1 is
+                # the newest the policy sees, and its next actions run from frame t on
+                due = np.array([bool(p) and p[0][0] <= t - 1 for p in pending])
+                if due.any():
+                    for k in np.flatnonzero(due):
+                        texts[k] = pending[k].pop(0)[1]
+                        switched[k].append((t - 1, texts[k]))
+                    policy.change_text(list(texts), due)
                 actions = np.asarray(policy.act(hist), dtype=np.float64)
                 if actions.shape != (n, chunk, ACTION_DIM):
                     raise ValueError(
@@ -105,7 +126,7 @@ def rollout(
             done[j] = Rollout(
                 caption=it.caption, states=states[k, :f], body_pos=pos[k, :f], qpos=qpos[k, :f], group=group,
                 rep=rep, item=item, clip_id=it.clip_id, family=it.family, fallen=bool(fell),
-                fall_frame=int(fall[k]) if fell else -1,
+                fall_frame=int(fall[k]) if fell else -1, segments=switched[k],
             )  # fmt: skip
     bar.close()
     return [done[j] for j in range(len(jobs))]

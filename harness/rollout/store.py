@@ -67,6 +67,9 @@ class Rollout:
     family: str = ""
     fallen: bool = False
     fall_frame: int = -1
+    #: [(first frame, caption), ...] when the caption changed during the episode (harness
+    #: generate); not stored in the rollout table (generate's summary.json lists them)
+    segments: list | None = None
 
 
 def _check(i: int, r: Rollout) -> dict[str, np.ndarray]:

@@ -59,6 +59,9 @@ def log_rollouts(
     fps: float = 30.0,
     spacing: float = 1.5,
     application_id: str = "harness",
+    segments: list[list[tuple[int, str]]] | None = None,
+    fall_frames: list[int] | None = None,
+    root_path: bool = False,
 ) -> Path:
     """Write rollouts to ``path`` (.rrd), atomically. Returns the path.
 
@@ -67,6 +70,11 @@ def log_rollouts(
         body_quat: same leading shape, (..., 24, 4) wxyz body orientations.
         captions: one caption, or one per rollout (E).
         fps: frames per second of the rollout (30 for the harness's control rate).
+        segments: per rollout, [(first frame, caption), ...] when the caption changes during
+            it: ``world/env_<k>/caption`` then holds the caption in force at each frame.
+        fall_frames: per rollout, the frame it fell at (-1: it did not), logged as
+            ``world/env_<k>/fall`` (a text entry and a red marker at the pelvis from then on).
+        root_path: also log the pelvis's path over the floor (``world/env_<k>/root_path``).
     """
     body_pos = np.asarray(body_pos, dtype=np.float64)
     body_quat = np.asarray(body_quat, dtype=np.float64)
@@ -104,7 +112,25 @@ def log_rollouts(
         for e in range(n_env):
             root = f"world/env_{e}"
             rec.log(root, rr.Transform3D(translation=[0.0, spacing * e, 0.0]), static=True)
-            rec.log(f"{root}/caption", rr.TextDocument(captions[e]), static=True)
+            if segments is not None and len(segments[e]) > 1:
+                for start, text in segments[e]:
+                    rec.set_time("frame", sequence=int(start))
+                    rec.set_time("time", duration=start / fps)
+                    rec.log(f"{root}/caption", rr.TextDocument(text))
+            else:
+                rec.log(f"{root}/caption", rr.TextDocument(captions[e]), static=True)
+            if root_path:
+                path_xy = np.c_[body_pos[e, :, 0, :2], np.full(n_frames, 0.01)]
+                rec.log(f"{root}/root_path", rr.LineStrips3D([path_xy], colors=[(60, 120, 220)]), static=True)
+            if fall_frames is not None and fall_frames[e] >= 0:
+                f = int(fall_frames[e])
+                rec.set_time("frame", sequence=f)
+                rec.set_time("time", duration=f / fps)
+                rec.log(f"{root}/fall", rr.TextLog(f"fell at {f / fps:.2f} s", level="WARN"))
+                rec.log(
+                    f"{root}/fall_marker",
+                    rr.Points3D([body_pos[e, f, 0]], colors=[(220, 30, 30)], radii=[0.08]),
+                )
             _log_geoms(rec, root)
             for b, name in enumerate(sk.BODY_NAMES):
                 rec.send_columns(

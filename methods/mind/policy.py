@@ -107,20 +107,54 @@ class MINDPolicy:
         self._tail = None
         self.frame = np.zeros(self._b, np.int64)
         self.gen = torch.Generator().manual_seed(int(seed))
-        tokens, mask = self.cache.batch(texts)
-        self.text_c = self.model.encode_text(tokens, mask, torch.ones(self._b, dtype=torch.bool))
-        self.text_u = self.model.encode_text(tokens, mask, torch.zeros(self._b, dtype=torch.bool))
+        self._encode(texts)
         self.hip_c = self.hip_u = None
         if self.model.hip is not None:
+            self.hip_c, self.hip_u = self._hip_plan(np.ones(self._b, bool))
+
+    def _encode(self, texts: list[str]) -> None:
+        tokens, mask = self.cache.batch(texts)
+        self.text_c = self.model.encode_text(tokens, mask, torch.ones(len(texts), dtype=torch.bool))
+        self.text_u = self.model.encode_text(tokens, mask, torch.zeros(len(texts), dtype=torch.bool))
+
+    def _hip_plan(self, rows: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """HIP's whole-episode plan (hidden states with and without text) for the episodes
+        ``rows`` (B,) bool, from their current text."""
+        idx = torch.from_numpy(np.flatnonzero(rows))
+        b, full = len(idx), self._b
+        text_c, text_u = self.text_c, self.text_u
+        if b < full:
+            self.text_c, self.text_u = (
+                tuple(None if t is None else t[idx] for t in x) for x in (text_c, text_u)
+            )
+        self._b = b
+        try:
             n, d = self.cfg.intent_tokens[0], self.model.hip.out.out_features
             _, hc, hu = self.diffusion.sample(
                 self._denoiser(self.model.hip, lambda on: self.model.hip_condition(self._text(on))),
-                (self._b, n, d),
-                self.guidance,
-                self.gen,
-                temperature=self.temperature,
-            )
-            self.hip_c, self.hip_u = hc, (hu if hu is not None else hc)
+                (b, n, d), self.guidance, self.gen, temperature=self.temperature,
+            )  # fmt: skip
+        finally:
+            self.text_c, self.text_u, self._b = text_c, text_u, full
+        return hc, (hu if hu is not None else hc)
+
+    #: captions can change mid-episode (``harness generate``)
+    can_change_text = True
+    method = "mind"
+
+    @torch.inference_mode()
+    def change_text(self, texts: list[str], which: np.ndarray) -> None:
+        """New captions ``texts`` (B,) in force from the next ``act``; ``which`` (B,) bool
+        marks the episodes whose caption changed. Our choice: their HIP plan, made once per
+        episode from the caption, is made again from the new one (the episode frame and the
+        state history go on); the other episodes keep theirs."""
+        which = np.asarray(which, bool)
+        self._encode(list(texts))
+        if self.model.hip is not None and which.any():
+            hc, hu = self._hip_plan(which)
+            idx = torch.from_numpy(np.flatnonzero(which))
+            self.hip_c, self.hip_u = self.hip_c.clone(), self.hip_u.clone()
+            self.hip_c[idx], self.hip_u[idx] = hc, hu
 
     @torch.inference_mode()
     def act(self, state_history: np.ndarray) -> np.ndarray:

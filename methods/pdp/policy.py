@@ -38,6 +38,15 @@ class PDPPolicy:
         self.sentence = self.sentences.batch(list(texts))
         self.tok = self.tokens.batch(list(texts)) if self.tokens is not None else (None, None)
 
+    #: captions can change mid-episode (``harness generate``): the next step is conditioned on the new one
+    can_change_text = True
+    method = "pdp"
+
+    @torch.inference_mode()
+    def change_text(self, texts: list[str], which: np.ndarray) -> None:
+        self.sentence = self.sentences.batch(list(texts))
+        self.tok = self.tokens.batch(list(texts)) if self.tokens is not None else (None, None)
+
     def _denoise(self, obs: torch.Tensor):
         """The denoiser of one sample; guided passes run both branches as one batch of 2B."""
 
