@@ -8,6 +8,7 @@ import select
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -179,3 +180,25 @@ def test_interactive_session_through_a_pseudo_terminal(setup, tmp_path):
     session = json.loads((out / "session.json").read_text())
     assert session["captions"][0]["caption"] == "a person waves" and session["captions"][0]["latency_ms"] > 0
     assert (out / "interactive.rrd").stat().st_size > 10_000
+
+
+def test_phrasings_accuracy_is_the_share_of_rollouts_nearest_their_family(setup, tmp_path):
+    from harness.phrasings import measure, read_phrasings
+
+    root, ckpt = setup
+    f = tmp_path / "p.toml"
+    f.write_text(
+        '[families]\nwalk_forward = ["a man heads down the hall"]\nwave_one_hand = ["she hails a cab"]\n'
+    )
+    r = measure(f, ckpt=str(ckpt), evaluator=str(root / "evaluator"), seconds=1.0, reps=2, out=str(tmp_path / "o"),
+                progress=False)  # fmt: skip
+    assert r["rollouts"] == 4 and set(r["by_family"]) == {"walk_forward", "wave_one_hand"}
+    assert r["nearest_family_accuracy"] == np.mean([x["nearest_family"] == x["family"] for x in r["rows"]])
+    # the committed sets: five or more phrasings for every family of the library
+    from harness.motion.procedural.families import FAMILIES
+
+    sets = Path(__file__).parents[1] / "results" / "generate"
+    held, val = (read_phrasings(sets / name) for name in ("heldout_phrasings.toml", "val_phrasings.toml"))
+    for table in (held, val):
+        assert set(table) == set(FAMILIES) and min(len(v) for v in table.values()) >= 5
+    assert not {c for v in held.values() for c in v} & {c for v in val.values() for c in v}
