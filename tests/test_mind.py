@@ -627,3 +627,31 @@ def test_dit_prepared_memory_gives_the_same_values_bit_for_bit():
     with torch.inference_mode():
         b, hb = dit(x, k, cond=cond, prepared=dit.prepare(memory, pad))
     assert torch.equal(a.detach(), b) and torch.equal(ha.detach(), hb)
+
+
+def test_iip_loss_leaves_out_intent_tokens_past_the_episode_end(data):
+    """Near an episode's end the window repeats the last state: those intent tokens get no
+    weight in IIP's loss (iip_future_mask), so IIP does not learn to hold still there."""
+    from methods.mind.train import Trainer as MindTrainer
+
+    cfg = MINDConfig(**TINY)
+    tr = MindTrainer(data, cfg, "/nonexistent-not-written", False, None)
+    rng = np.random.default_rng(0)
+    b = tr.batches.sample(rng, 64, 0)
+    d = cfg.downsample
+    weight = b["future_mask"].view(64, -1, d).all(-1)
+    frames_left = b["future_mask"].sum(1)
+    # a token is kept exactly when its last frame is a real future frame
+    assert torch.equal(weight.sum(1), frames_left // d)
+    assert (~weight).any(), "the sample should reach some episode ends"
+
+
+def test_the_text_masked_chain_has_no_text_in_mixed_guidance(trained):
+    """HIP and IIP at scale 1 and ADiT guided: ADiT's text-masked branch must get HIP's and
+    IIP's hidden states from text-masked samples, not their text-conditioned ones."""
+    policy = MIND.load(trained, guidance=1.0, action_guidance=2.0)
+    policy.begin(["a person waves", "a person jumps"], np.zeros((2, 358)), 0)
+    assert not torch.equal(policy.hip_u, policy.hip_c)
+    both = MIND.load(trained, guidance=1.0, action_guidance=1.0)
+    both.begin(["a person waves", "a person jumps"], np.zeros((2, 358)), 0)
+    assert torch.equal(both.hip_u, both.hip_c)  # unguided: no masked branch is ever run

@@ -16,10 +16,11 @@ from methods.mind.plugin import MIND
 from tests.test_evaluator import make_dataset
 
 REFERENCE = Path(__file__).parent / "data" / "mind_tiny_trained_before_workspace.pt"
-# the recipe of configs/mind/cpu.toml at a tiny size
+# the recipe of configs/mind/cpu.toml at a tiny size, as it was when the reference was
+# recorded (before iip_future_mask existed)
 TINY = dict(width=32, depth=1, heads=2, text_layers=1, vae_width=32, vae_iters=6, vae_batch=16, iters=6,
             batch=8, warmup=2, checkpoint_every=3, train_steps=20, sample_steps=4, dropout=0.0,
-            state_adaln=True, hip_hidden="noisy")  # fmt: skip
+            state_adaln=True, hip_hidden="noisy", iip_future_mask=False)  # fmt: skip
 
 
 @pytest.fixture(scope="module")

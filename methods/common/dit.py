@@ -65,7 +65,9 @@ class DiTBlock(nn.Module):
             nn.Linear(mlp_ratio * width, width),
         )
         self.ada = nn.Sequential(nn.SiLU(), nn.Linear(width, 6 * width))
-        nn.init.zeros_(self.ada[1].weight)  # adaLN-Zero: every block starts as the identity
+        # adaLN-Zero: the self-attention and MLP branches start gated shut; the cross-attention
+        # residual has no gate (conditions reach the tokens from the first step)
+        nn.init.zeros_(self.ada[1].weight)
         nn.init.zeros_(self.ada[1].bias)
 
     def memory_kv(self, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -98,6 +98,10 @@ class MINDConfig:
     # (no clock). The policy counts the frames it has acted for since ``begin``. Measured
     # with the cpu config: much better text matching, no fewer falls (methods/mind/README.md).
     elapsed_time: bool = False
+    # IIP's loss leaves out the intent tokens of future frames past an episode's end (the
+    # windows repeat the last state there, so without it IIP learns to hold still near the
+    # end). false: every token counts, as the trainer did before this field (ours)
+    iip_future_mask: bool = True
     checkpoint_every: int = 1000
     seed: int = 0
 

@@ -160,7 +160,8 @@ class MINDModel(nn.Module):
     def losses(self, batch: dict) -> dict[str, torch.Tensor]:
         """batch: text_tokens (B, L, D), text_mask (B, L), text_on (B,), history (B, h, 358)
         z-scored, actions (B, chunk, 69) in [-1, 1], action_mask (B, chunk), and, with HIP /
-        IIP, hip_x0 (B, n_hip, d), iip_x0 (B, n_iip, d), hist_latent (B, n_hist, d); with
+        IIP, hip_x0 (B, n_hip, d), iip_x0 (B, n_iip, d), hist_latent (B, n_hist, d), and
+        optionally iip_weight (B, n_iip) (0: a token of frames past the episode's end); with
         ``elapsed_time``, frame (B,) long: the index in its episode of the newest history state."""
         text = self.encode_text(batch["text_tokens"], batch["text_mask"], batch["text_on"])
         out = {}
@@ -169,7 +170,13 @@ class MINDModel(nn.Module):
             out["hip"], hip_hidden = self._denoise_loss(self.hip_forward, batch["hip_x0"], text)
         if self.iip is not None:
             out["iip"], iip_hidden = self._denoise_loss(
-                self.iip_forward, batch["iip_x0"], text, batch["hist_latent"], hip_hidden, batch.get("frame")
+                self.iip_forward,
+                batch["iip_x0"],
+                text,
+                batch["hist_latent"],
+                hip_hidden,
+                batch.get("frame"),
+                weight=batch.get("iip_weight"),
             )
         out["adit"], _ = self._denoise_loss(
             self.adit_forward, batch["actions"], text, batch["history"], hip_hidden, iip_hidden,

@@ -130,13 +130,30 @@ class MINDPolicy:
         self._b = b
         try:
             n, d = self.cfg.intent_tokens[0], self.model.hip.out.out_features
-            _, hc, hu = self.diffusion.sample(
-                self._denoiser(self.model.hip, lambda on: self.model.hip_condition(self._text(on))),
-                (b, n, d), self.guidance, self.gen, temperature=self.temperature,
-            )  # fmt: skip
+
+            def plan(w):
+                return self.diffusion.sample(
+                    self._denoiser(self.model.hip, lambda on: self.model.hip_condition(self._text(on))),
+                    (b, n, d), w, self.gen, temperature=self.temperature,
+                )  # fmt: skip
+
+            _, hc, hu = plan(self.guidance)
+            hu = self._text_free(hu, hc, lambda: plan(0.0)[1])
         finally:
             self.text_c, self.text_u, self._b = text_c, text_u, full
-        return hc, (hu if hu is not None else hc)
+        return hc, hu
+
+    def _text_free(self, hidden_u, hidden_c, masked):
+        """The hidden states a module hands to the text-masked branch downstream. A guided
+        sample (scale not 0 or 1) ran that branch itself; at scale 0 its only pass was text
+        masked; at scale 1 it ran with text only, so when ADiT's scale asks for a masked
+        branch, ``masked()`` samples the module again with the text masked: no text
+        anywhere in the masked chain."""
+        if hidden_u is not None:
+            return hidden_u
+        if self.guidance == 1.0 and self.action_guidance != 1.0:
+            return masked()
+        return hidden_c
 
     #: captions can change mid-episode (``harness generate``)
     can_change_text = True
@@ -169,14 +186,15 @@ class MINDPolicy:
         if self.model.iip is not None:
             hist = self.intent(states)
             n, d = self.cfg.intent_tokens[1], self.model.iip.out.out_features
-            _, iip_c, iip_u = self.diffusion.sample(
-                self._denoiser(self.model.iip, lambda on: self.model.iip_condition(
-                    self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on),
-                    self._rep(frame, on),
-                )),
-                (b, n, d), self.guidance, self.gen, temperature=self.temperature,
-            )  # fmt: skip
-            iip_u = iip_u if iip_u is not None else iip_c
+            denoise = self._denoiser(self.model.iip, lambda on: self.model.iip_condition(
+                self._text(on), self._rep(hist, on), self._pick(self.hip_c, self.hip_u, on), self._rep(frame, on),
+            ))  # fmt: skip
+
+            def iip(w):
+                return self.diffusion.sample(denoise, (b, n, d), w, self.gen, temperature=self.temperature)
+
+            _, iip_c, iip_u = iip(self.guidance)
+            iip_u = self._text_free(iip_u, iip_c, lambda: iip(0.0)[1])
         now = np.asarray(state_history)[:, -1]
         known = None
         if self._tail is not None:  # re-encoded: a delta action is relative to the state it runs in

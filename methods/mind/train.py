@@ -81,7 +81,8 @@ class Batches:
         items = [self.windows[int(i)] for i in self.draw(rng, n)]
         tokens, mask = self.cache.batch([it["text"] for it in items])
         out = {
-            k: torch.stack([it[k] for it in items]) for k in ("history", "future", "actions", "action_mask")
+            k: torch.stack([it[k] for it in items])
+            for k in ("history", "future", "future_mask", "actions", "action_mask")
         }
         out["whole"] = self.whole[[self.whole_index[it["episode"]] for it in items]]
         out["frame"] = torch.tensor([it["t"] for it in items], dtype=torch.long)
@@ -213,6 +214,10 @@ class Trainer:
             batch["hip_x0"] = self._intent(b["whole"])
         if cfg.use_iip:
             batch["iip_x0"], batch["hist_latent"] = self._intent(b["future"]), self._intent(b["history"])
+            if cfg.iip_future_mask:
+                # an intent token counts when every frame it encodes is a real future frame
+                d = cfg.downsample if cfg.use_vae else 1
+                batch["iip_weight"] = b["future_mask"].view(len(b["future_mask"]), -1, d).all(-1).float()
         for g in self.opt.param_groups:
             g["lr"] = _lr(it, cfg, cfg.lr, cfg.iters)
         self.model.train()
