@@ -19,8 +19,18 @@ from harness.motion.clip import FPS  # every trajectory runs at the clips' rate 
 # they live with the floor geometry, below both
 from harness.sim.ground import CONTACT_TOL, floating, foot_skate, max_penetration, penetration
 
-__all__ = ["CONTACT_TOL", "floating", "foot_skate", "jerk", "limb_speed", "max_penetration", "penetration",
-           "root_speed"]  # fmt: skip
+__all__ = ["CONTACT_TOL", "floating", "floating_joints", "foot_skate", "jerk", "limb_speed", "max_penetration",
+           "penetration", "root_speed"]  # fmt: skip
+
+
+def floating_joints(body_pos: np.ndarray, tol: float = CONTACT_TOL) -> float:
+    """Floating by joint centres (mm), the definition of CLoSD's metric code (PhysDiff-style):
+    per frame max(h - tol, 0) of the lowest body origin's height h (joint centres, not the
+    geometry), mean over frames. Our toe origins stand about 16 mm above the soles, so a body
+    standing flat floats by about 11 mm here; ``floating`` (lowest geometry point) is the
+    physically meaningful one beside it."""
+    lowest = np.asarray(body_pos)[:, :, 2].min(axis=1)
+    return float(np.mean(np.maximum(lowest - tol, 0.0)) * 1000)
 
 
 def jerk(body_pos: np.ndarray) -> float:

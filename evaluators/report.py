@@ -19,8 +19,8 @@ from harness.rollout.store import RolloutSet
 from harness.sim.pose import qpos_to_local_rotations
 
 T2M_KEYS = ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality")
-PHYSICS_KEYS = ("floating_mm", "penetration_mm", "max_penetration_mm", "foot_skate_mm", "jerk_mm_per_frame3",
-                "root_speed_m_s", "limb_speed_m_s")  # fmt: skip
+PHYSICS_KEYS = ("floating_mm", "floating_joints_mm", "penetration_mm", "max_penetration_mm", "foot_skate_mm",
+                "jerk_mm_per_frame3", "root_speed_m_s", "limb_speed_m_s")  # fmt: skip
 
 
 def physics_of(kin: Kinematics, qpos: np.ndarray, body_pos: np.ndarray) -> dict[str, float]:
@@ -32,6 +32,7 @@ def physics_of(kin: Kinematics, qpos: np.ndarray, body_pos: np.ndarray) -> dict[
     skate, _ = physics.foot_skate(per_body, body_pos)
     return {
         "floating_mm": physics.floating(lowest),
+        "floating_joints_mm": physics.floating_joints(body_pos),
         "penetration_mm": physics.penetration(lowest),
         "max_penetration_mm": physics.max_penetration(lowest),
         "foot_skate_mm": skate,

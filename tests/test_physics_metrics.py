@@ -3,6 +3,7 @@ import pytest
 
 from evaluators.physics import (
     floating,
+    floating_joints,
     foot_skate,
     jerk,
     limb_speed,
@@ -53,3 +54,11 @@ def test_root_and_limb_speed_known_values():
     assert root_speed(pos) == pytest.approx(0.3)
     assert limb_speed(pos) == pytest.approx(0.06)  # mean over the 23 bodies other than the pelvis
     assert root_speed(pos[:1]) == 0.0 and limb_speed(pos[:1]) == 0.0
+
+
+def test_floating_by_joint_centres():
+    pos = np.zeros((3, 24, 3))
+    pos[:, :, 2] = 0.5
+    pos[:, 4, 2] = [0.0155, 0.005, 0.003]  # the lowest joint centre per frame
+    # max(h - 5 mm, 0): 10.5 mm, 0, 0 -> mean 3.5 mm
+    assert floating_joints(pos) == pytest.approx(3.5)
