@@ -307,6 +307,8 @@ def run_method(opts: RunOptions) -> dict:
     summary["sampling"] = dict(policy.options)  # every option in force, defaults filled in
     summary["checkpoint"] = str(ckpt_path)
     summary["rollout_seconds"] = rollout_seconds
+    # all envs' simulated time: with rollout_seconds, the real-time factor of the whole run
+    summary["simulated_seconds"] = sum(len(r.states) for r in rolls) / 30.0
     summary["wall_seconds"] = time.perf_counter() - t0
     summary["provenance"] = prov
     write_json_atomic(out_dir / "summary.json", summary)

@@ -15,7 +15,7 @@ class MINDConfig:
     dropout: float = 0.1  # ours
     text_encoder: str = "minilm"  # paper: CLIP ViT-L/14 ("clip:DIR"); offline default MiniLM
     text_layers: int = 2  # paper: two-layer transformer text adapter
-    text_cond: str = "crossattn"  # paper; "adaln" is the Table 3 ablation row
+    text_cond: str = "crossattn"  # paper; "adaln" is row R1 of its ablation (the paper's Table 2)
     use_hip: bool = True
     use_iip: bool = True
     use_vae: bool = True  # False: HIP/IIP work on raw (z-scored) states

@@ -1,0 +1,301 @@
+"""``harness sweep``: the cells of a sweep file trained and rolled out, cached by content.
+
+A sweep file (``configs/sweeps/*.toml``) names its cells (a method and config overrides, or
+the Phys-GT row) and its profiles (``smoke``, ``cpu``, ``paper``: the base config, overrides
+for every cell, the run's protocol, the training seeds). ``harness sweep FILE --profile P``:
+
+1. resolves and validates every cell's config before anything runs;
+2. plans one training job per (cell, seed) and one run job after it;
+3. runs each through an executor (``LocalExecutor``: child processes, one torch thread each
+   when several run at once); each job's output lives in a cache directory named by its
+   content key (method, resolved config, data hash, seed; a run also the evaluator's hash and
+   its options), shared by every sweep file, so a cell two sweeps share is trained once;
+   a finished entry is skipped, an entry holding another key is refused, an interrupted
+   training resumes (its own resume point);
+4. copies each finished run's ``summary.json`` to ``OUT/<profile>/<sweep>/<cell>_seed<S>.json``
+   (``results/tables`` by default, so each cell's summary can be committed as it finishes),
+   which is all ``harness tables`` reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from harness.cli_args import positive_int
+from harness.io import sha256_file, write_json_atomic
+
+PROFILES = ("smoke", "cpu", "paper")
+
+
+@dataclass(frozen=True)
+class Cell:
+    name: str
+    label: str
+    method: str  # a registered method, or "physgt" (the Phys-GT row: no training)
+    sets: dict = field(default_factory=dict)
+    note: str = ""  # why a cell has no result, when its method is not built yet
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: Path
+    name: str
+    tables: tuple[str, ...]
+    cells: tuple[Cell, ...]
+    profiles: dict
+    footer: str = ""
+
+    def profile(self, name: str) -> dict:
+        if name not in self.profiles:
+            raise ValueError(f"{self.path}: no profile {name!r}; it has {', '.join(self.profiles)}")
+        return self.profiles[name]
+
+
+def read_sweep(path: str | Path) -> Sweep:
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such sweep file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: invalid TOML ({err})") from None
+    unknown = sorted(set(doc) - {"name", "tables", "cells", "profiles", "footer", "description"})
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {unknown}")
+    cells = []
+    for i, c in enumerate(doc.get("cells", []), start=1):
+        bad = sorted(set(c) - {"name", "label", "method", "set", "note"})
+        if bad or "name" not in c or "method" not in c:
+            raise ValueError(
+                f"{path}, cell {i}: needs name and method (and optional label, set, note); unknown {bad}"
+            )
+        cells.append(
+            Cell(c["name"], c.get("label", c["name"]), c["method"], dict(c.get("set", {})), c.get("note", ""))
+        )
+    if not cells:
+        raise ValueError(f"{path}: no [[cells]]")
+    names = [c.name for c in cells]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: two cells share a name")
+    profiles = doc.get("profiles", {})
+    for name, prof in profiles.items():
+        bad = sorted(set(prof) - {"config", "set", "run", "seeds"})
+        if bad:
+            raise ValueError(f"{path}, profile {name}: unknown key(s) {bad}; known: config, set, run, seeds")
+    return Sweep(path, doc.get("name", path.stem), tuple(doc.get("tables", [])), tuple(cells), profiles,
+                 doc.get("footer", ""))  # fmt: skip
+
+
+def _key(payload: dict) -> str:
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Job:
+    cell: Cell
+    seed: int
+    kind: str  # "train" | "run" | "physgt"
+    key: str
+    argv: tuple[str, ...]
+    out: Path
+
+
+def resolved_config(cell: Cell, prof: dict, seed: int) -> dict:
+    """The cell's full config (base config file, profile overrides, cell overrides, seed),
+    validated by the method's own config class."""
+    from dataclasses import asdict
+
+    from harness.config import load
+    from harness.method_commands import config_path
+    from harness.methods import load_method
+
+    cls = load_method(cell.method)
+    # profile overrides are per method: [profiles.P.set.mind], [profiles.P.set.pdp]
+    overrides = {**prof.get("set", {}).get(cell.method, {}), **cell.sets, "seed": seed}
+    cfg = load(cls.config_class, config_path(cell.method, prof.get("config", "cpu")), overrides)
+    return asdict(cfg)
+
+
+def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, seeds: list[int] | None = None,
+         only: list[str] | None = None) -> list[Job]:  # fmt: skip
+    """Every job of the sweep, configs resolved and validated first (a bad cell fails the
+    whole sweep before anything runs)."""
+    from harness.data.episodes import load_dataset
+    from harness.methods import available_methods
+
+    prof = sweep.profile(profile)
+    seeds = seeds or list(prof.get("seeds", [0]))
+    data_hash = load_dataset(data).data_hash
+    ev_hash = sha256_file(evaluator / "evaluator.pt")[:16]
+    known = available_methods()
+    cells = [c for c in sweep.cells if not only or c.name in only]
+    missing = sorted(set(only or []) - {c.name for c in sweep.cells})
+    if missing:
+        raise ValueError(f"{sweep.path}: no cell {', '.join(missing)}")
+    jobs: list[Job] = []
+    run_args = [str(a) for a in prof.get("run", [])]
+    for cell in cells:
+        if cell.method == "physgt":
+            key = _key({"kind": "physgt", "data": data_hash, "evaluator": ev_hash})
+            jobs.append(Job(cell, 0, "physgt", key, ("eval", "--physgt", str(data), "--split", "test"),
+                            cache / "physgt" / key))  # fmt: skip
+            continue
+        if cell.method not in known:
+            continue  # not built yet: the tables print its note
+        for seed in seeds:
+            try:
+                config = resolved_config(cell, prof, seed)
+            except ValueError as err:
+                raise ValueError(f"{sweep.path}, cell {cell.name}: {err}") from None
+            tkey = _key({"kind": "train", "method": cell.method, "config": config, "data": data_hash})
+            tout = cache / "train" / tkey
+            overrides = {**prof.get("set", {}).get(cell.method, {}), **cell.sets, "seed": seed}
+            sets = [a for k, v in overrides.items() for a in ("--set", f"{k}={json.dumps(v)}")]
+            jobs.append(Job(cell, seed, "train", tkey, ("train", "--method", cell.method, "--config",
+                            prof.get("config", "cpu"), "--data", str(data), "--out", str(tout), *sets), tout))  # fmt: skip
+            rkey = _key({"kind": "run", "train": tkey, "evaluator": ev_hash, "run": run_args})
+            rout = cache / "run" / rkey
+            jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
+                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout))  # fmt: skip
+    return jobs
+
+
+class LocalExecutor:
+    """Jobs as child processes on this machine, ``jobs`` at a time (one torch thread each when
+    more than one runs)."""
+
+    def __init__(self, jobs: int = 1, progress: bool = True):
+        self.jobs, self.progress = int(jobs), progress
+
+    def run(self, argvs: list[tuple[str, ...]]) -> list[int]:
+        env = dict(os.environ)
+        if self.jobs > 1:
+            env["OMP_NUM_THREADS"] = "1"
+
+        def one(argv):
+            cmd = [sys.executable, "-m", "harness.cli", *argv] + ([] if self.progress else ["--quiet"])
+            return subprocess.run(cmd, env=env).returncode
+
+        with ThreadPoolExecutor(self.jobs) as pool:
+            return list(pool.map(one, argvs))
+
+
+def _done(job: Job) -> bool:
+    """A finished cache entry of this key; one holding another key is refused."""
+    marker = job.out / "sweep_key.json"
+    if not marker.exists():
+        return False
+    held = json.loads(marker.read_text())
+    if held.get("key") != job.key:
+        raise ValueError(f"{job.out}: a cache entry of key {held.get('key')}, not {job.key}; delete it")
+    return (job.out / "summary.json").exists() and held.get("finished", False)
+
+
+def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt", evaluator: str = "runs/evaluator",
+              cache: str = "runs/sweeps", out: str = "results/tables", seeds: list[int] | None = None,
+              only: list[str] | None = None, jobs: int = 1, dry_run: bool = False, force: bool = False,
+              progress: bool = True, executor=None) -> dict:  # fmt: skip
+    sweep = read_sweep(path)
+    cache_dir, ev_dir = Path(cache), Path(evaluator)
+    if not (ev_dir / "evaluator.pt").is_file():
+        raise ValueError(f"--evaluator {ev_dir}: no evaluator.pt (train one with `harness train-evaluator`)")
+    planned = plan(sweep, profile, Path(data), ev_dir, cache_dir, seeds, only)
+    executor = executor or LocalExecutor(jobs, progress)
+    t0 = time.perf_counter()
+    todo = [j for j in planned if force or not _done(j)]
+    for j in planned:
+        state = "to do" if j in todo else "cached"
+        print(
+            f"[sweep {sweep.name}/{profile}] {j.cell.name} seed {j.seed} {j.kind}: {state} ({j.out})",
+            flush=True,
+        )
+    if dry_run:
+        return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "todo": len(todo)}
+    for stage in ("physgt", "train", "run"):  # runs need their trainings
+        batch = [j for j in todo if j.kind == stage]
+        for j in batch:
+            j.out.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(
+                j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": False}
+            )
+        argvs = [(*j.argv, "--out", str(j.out / "physics")) if j.kind == "physgt" else j.argv for j in batch]
+        codes = executor.run(argvs)
+        for j, rc in zip(batch, codes, strict=True):
+            if rc != 0:
+                raise ValueError(f"{sweep.name}, cell {j.cell.name} seed {j.seed}: {j.kind} failed (exit {rc}): "
+                                 f"harness {' '.join(j.argv)}")  # fmt: skip
+            if j.kind == "physgt":
+                shutil.copyfile(j.out / "physics" / "summary.json", j.out / "summary.json")
+            write_json_atomic(
+                j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": True}
+            )
+    written = []
+    for j in planned:
+        if j.kind in ("run", "physgt"):
+            dest = Path(out) / profile / sweep.name / f"{j.cell.name}_seed{j.seed}.json"
+            summary = json.loads((j.out / "summary.json").read_text())
+            summary["sweep"] = {"file": str(sweep.path), "name": sweep.name, "profile": profile, "cell": j.cell.name,
+                                "label": j.cell.label, "seed": j.seed, "key": j.key,
+                                "evaluator_hash": sha256_file(ev_dir / "evaluator.pt")[:16]}  # fmt: skip
+            if j.kind == "physgt":
+                from evaluators.evaluator import Evaluator
+
+                ev = json.loads((ev_dir / "summary.json").read_text())
+                summary["metrics"] = ev["phys_gt_test"]
+                summary["evaluator"] = {"dir": str(ev_dir), "data_hash": Evaluator.load(ev_dir).data_hash}
+            write_json_atomic(dest, summary)
+            written.append(str(dest))
+    return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "ran": len(todo), "summaries": written,
+            "wall_seconds": time.perf_counter() - t0}  # fmt: skip
+
+
+def _main(args: argparse.Namespace) -> int:
+    seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else None
+    only = args.only.split(",") if args.only else None
+    r = run_sweep(args.file, args.profile, args.data, args.evaluator, args.cache, args.out, seeds, only, args.jobs,
+                  args.dry_run, args.force, not args.quiet)  # fmt: skip
+    print(json.dumps({k: v for k, v in r.items() if k != "summaries"}, indent=2))
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="train and roll out the cells of a sweep file (configs/sweeps/), cached by content",
+        description="Plan the (train, run) jobs of every cell of FILE for --profile, validate every config, "
+        "run what is not cached (keyed by method, resolved config, data, seed, evaluator and run options; "
+        "shared by every sweep file), and write each run's summary to OUT/PROFILE/SWEEP/CELL_seedS.json "
+        "for `harness tables`.",
+    )
+    p.add_argument("file", metavar="FILE", help="sweep file (configs/sweeps/*.toml)")
+    p.add_argument("--profile", default="cpu", choices=PROFILES, help="smoke | cpu | paper (default cpu)")
+    p.add_argument("--only", metavar="C1,C2", help="only these cells")
+    p.add_argument("--seeds", metavar="S1,S2", help="training seeds (default: the profile's)")
+    p.add_argument(
+        "--jobs", type=positive_int, default=1, help="jobs at once, one torch thread each (default 1)"
+    )
+    p.add_argument(
+        "--data", default="runs/physgt", metavar="DIR", help="Phys-GT dataset (default runs/physgt)"
+    )
+    p.add_argument(
+        "--evaluator", default="runs/evaluator", metavar="DIR3", help="evaluator (default runs/evaluator)"
+    )
+    p.add_argument("--cache", default="runs/sweeps", metavar="DIR", help="job cache (default runs/sweeps)")
+    p.add_argument(
+        "--out", default="results/tables", metavar="DIR", help="cell summaries (default results/tables)"
+    )
+    p.add_argument("--dry-run", action="store_true", help="list the jobs and what is cached; run nothing")
+    p.add_argument("--force", action="store_true", help="run every job again")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_main)

@@ -1,0 +1,316 @@
+"""``harness tables``: the paper's tables and its latent-size figure, from cell summaries only.
+
+Reads the summaries ``harness sweep`` wrote (``DIR/PROFILE/SWEEP/CELL_seedS.json``) and writes,
+per table of each sweep file, Markdown, LaTeX and CSV in the paper's layout: rows, columns
+with their arrows, best in bold and second underlined among the methods (Diversity ranked by
+closeness to Phys-GT's), 95 % intervals as the paper prints them; with several training
+seeds, the mean of the seed means with an interval over seeds, labelled as such; a
+"top-3 / Phys-GT" column (our evaluator and data are not the paper's, so ratios are what
+compare); the paper's own numbers as a reference block; a footer with the profile,
+replications, seeds and the data and evaluator hashes. A row whose data or evaluator hash
+differs from the table's is refused, and a missing cell prints "—" with the reason. The
+latent figure is a PNG (matplotlib) and a CSV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from harness.io import write_text_atomic
+
+PAPER_VALUES = Path(__file__).resolve().parents[1] / "configs" / "sweeps" / "paper_values.csv"
+DOWN, UP, NEAR = "↓", "↑", "→"
+
+# metric key -> (column title, direction, where in a summary)
+T2M = {"top1": ("Top-1", UP), "top2": ("Top-2", UP), "top3": ("Top-3", UP), "fid": ("FID", DOWN),
+       "mm_dist": ("MM Dist", DOWN), "diversity": ("Diversity", NEAR), "multimodality": ("MModality", UP)}  # fmt: skip
+PHYSICS = {"floating_joints_mm": ("Floating, joints [mm]", DOWN), "floating_mm": ("Floating, geometry [mm]", DOWN),
+           "jerk_mm_per_frame3": ("Jerk [mm/frame³]", DOWN), "fall_rate": ("Fall rate", DOWN),
+           "real_time_factor": ("Real-time factor", UP)}  # fmt: skip
+LAYOUTS = {
+    "comparison": (
+        ("top1", "top2", "top3", "top3_ratio", "fid", "mm_dist", "diversity", "multimodality"),
+        "comparison",
+    ),
+    "physics_comparison": (tuple(PHYSICS), "physics_metric_comparsion"),
+    "ablation": (("top1", "top2", "top3", "top3_ratio", "fid"), "ablation"),
+    "physics_ablation": (tuple(PHYSICS), "physics_metric_ablation"),
+}
+# the paper's row names for our cells (reference block)
+PAPER_ROWS = {"physgt": "Phys-GT", "pdp": "PDP", "uniphys": "UniPhys", "closd": "CLoSD", "plan_track": "Kimodo++",
+              "mind": "MIND"}  # fmt: skip
+
+
+@dataclass
+class Row:
+    cell: str
+    label: str
+    values: dict  # metric -> (mean, ci) or None
+    note: str = ""
+    seeds: int = 0
+    hashes: tuple = ()
+
+
+def _metric(summary: dict, key: str):
+    if key in T2M:
+        m = summary.get("metrics", {}).get(key)
+        return (m["mean"], m["ci"]) if m else None
+    if key == "fall_rate":
+        return (summary["fall_rate"], None) if "fall_rate" in summary else None
+    if key == "real_time_factor":
+        if summary.get("simulated_seconds") and summary.get("rollout_seconds"):
+            return (summary["simulated_seconds"] / summary["rollout_seconds"], None)
+        return None
+    p = summary.get("physics", {}).get(key)
+    return (p["mean"], p["ci"]) if p else None
+
+
+def _ci_over_seeds(means: list[float]) -> float:
+    return float(1.96 * np.std(means) / np.sqrt(len(means))) if len(means) > 1 else 0.0
+
+
+def load_rows(sweep, profile: str, cells_dir: Path, keys: tuple[str, ...]) -> list[Row]:
+    rows = []
+    for cell in sweep.cells:
+        files = sorted((cells_dir / profile / sweep.name).glob(f"{cell.name}_seed*.json"))
+        if not files:
+            rows.append(Row(cell.name, cell.label, {}, cell.note or "not run yet"))
+            continue
+        summaries = [json.loads(f.read_text()) for f in files]
+        values = {}
+        for k in keys:
+            if k == "top3_ratio":
+                continue
+            got = [_metric(s, k) for s in summaries]
+            if any(g is None for g in got):
+                values[k] = None
+            elif len(got) == 1:
+                values[k] = got[0]
+            else:  # mean of the seed means, interval over seeds
+                means = [g[0] for g in got]
+                values[k] = (float(np.mean(means)), _ci_over_seeds(means))
+        hashes = {
+            (s.get("evaluator", {}).get("data_hash"), s.get("sweep", {}).get("evaluator_hash"))
+            for s in summaries
+        }
+        rows.append(
+            Row(cell.name, cell.label, values, seeds=len(files), hashes=tuple(sorted(hashes, key=str)))
+        )
+    return rows
+
+
+def _check_hashes(rows: list[Row]) -> tuple:
+    """The table's (data, evaluator) hashes: those of most rows; other rows are refused."""
+    from collections import Counter
+
+    counts = Counter(h for r in rows for h in r.hashes)
+    if not counts:
+        return (None, None)
+    table = counts.most_common(1)[0][0]
+    for r in rows:
+        if r.hashes and set(r.hashes) != {table}:
+            r.values, r.note = {}, f"refused: data / evaluator hash {r.hashes} is not the table's {table}"
+    return table
+
+
+def _ranks(rows: list[Row], key: str, direction: str, reference: float | None) -> dict[str, int]:
+    """cell -> 1 (best) or 2 (second) among the method rows (Phys-GT excluded)."""
+    scored = []
+    for r in rows:
+        v = r.values.get(key)
+        if r.cell == "physgt" or v is None:
+            continue
+        x = v[0]
+        if direction == NEAR:
+            if reference is None:
+                continue
+            x = -abs(x - reference)
+        elif direction == DOWN:
+            x = -x
+        scored.append((x, r.cell))
+    scored.sort(reverse=True)
+    return {cell: i + 1 for i, (_, cell) in enumerate(scored[:2])}
+
+
+def _fmt(v, digits: int = 4) -> str:
+    mean, ci = v
+    return f"{mean:.{digits}f}" + (f"±{ci:.{digits}f}" if ci is not None else "")
+
+
+def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
+    """The table ``layout`` of ``sweep`` as {"md", "tex", "csv"}."""
+    keys, paper_table = LAYOUTS[layout]
+    rows = load_rows(sweep, profile, cells_dir, keys)
+    data_hash, ev_hash = _check_hashes(rows)
+    gt = next((r for r in rows if r.cell == "physgt"), None)
+    gt_top3 = gt.values.get("top3") if gt else None
+    for r in rows:
+        if "top3_ratio" in keys and r.values.get("top3") and gt_top3:
+            r.values["top3_ratio"] = (r.values["top3"][0] / gt_top3[0], None)
+    titles = {**{k: f"{t} {d}" for k, (t, d) in T2M.items()}, **{k: f"{t} {d}" for k, (t, d) in PHYSICS.items()},
+              "top3_ratio": "Top-3 / Phys-GT ↑"}  # fmt: skip
+    directions = {
+        **{k: d for k, (_, d) in T2M.items()},
+        **{k: d for k, (_, d) in PHYSICS.items()},
+        "top3_ratio": UP,
+    }
+    ranks = {
+        k: _ranks(rows, k, directions[k], (gt.values.get(k) or (None,))[0] if gt else None) for k in keys
+    }
+    md = [f"| {'row'} | " + " | ".join(titles[k] for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    tex = ["\\begin{tabular}{l" + "c" * len(keys) + "}", " & ".join(["", *[titles[k] for k in keys]]) + " \\\\",
+           "\\hline"]  # fmt: skip
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["row", "seeds", *[f"{k}_{p}" for k in keys for p in ("mean", "ci")], "note"])
+    for r in rows:
+        cells_md, cells_tex, flat = [], [], []
+        for k in keys:
+            v = r.values.get(k)
+            if v is None:
+                reason = r.note or "not measured"
+                cells_md.append(f"— ({reason})" if k == keys[0] else "—")
+                cells_tex.append("--")
+                flat += ["", ""]
+                continue
+            digits = 3 if k in ("fall_rate", "real_time_factor", "top3_ratio") else 4
+            text = _fmt(v, digits)
+            rank = ranks[k].get(r.cell)
+            cells_md.append(f"**{text}**" if rank == 1 else f"<u>{text}</u>" if rank == 2 else text)
+            tex_text = text.replace("±", "$\\pm$")
+            cells_tex.append(f"\\textbf{{{tex_text}}}" if rank == 1 else f"\\underline{{{tex_text}}}" if rank == 2
+                             else tex_text)  # fmt: skip
+            flat += [v[0], "" if v[1] is None else v[1]]
+        label = r.label + (f" (mean of {r.seeds} seeds)" if r.seeds > 1 else "")
+        md.append(f"| {label} | " + " | ".join(cells_md) + " |")
+        tex.append(" & ".join([label, *cells_tex]) + " \\\\")
+        w.writerow([r.label, r.seeds, *flat, r.note])
+    tex.append("\\end{tabular}")
+    prof = sweep.profile(profile)
+    seeds = prof.get("seeds", [0])
+    reps = next((json.loads(f.read_text()).get("protocol", {}).get("reps")
+                 for f in sorted((cells_dir / profile / sweep.name).glob("*.json"))
+                 if "protocol" in json.loads(f.read_text())), None)  # fmt: skip
+    footer = (f"Profile {profile}; {reps if reps is not None else '?'} replications per caption; training seeds "
+              f"{', '.join(map(str, seeds))}" + (" (rows of several seeds: mean of the seed means, 95 % interval over "
+              "seeds)" if len(seeds) > 1 else "") + f"; data {data_hash}; evaluator {ev_hash}. "
+              "Bold: best, underlined: second among the methods; Diversity ranked by closeness to Phys-GT's. "
+              "Floating, joints: the lowest body joint centre, max(h - 5 mm, 0) (CLoSD's code); Floating, geometry: "
+              "the lowest point of the collision geometry. Jerk: third difference of body positions. "
+              + sweep.footer.replace("\n", " "))  # fmt: skip
+    paper = _paper_block(paper_table, rows)
+    md_text = f"# {sweep.name}: {layout} ({profile})\n\n" + "\n".join(md) + f"\n\n{footer}\n" + paper
+    return {"md": md_text, "tex": "\n".join(tex) + "\n", "csv": buf.getvalue()}
+
+
+def _paper_block(table: str, rows: list[Row]) -> str:
+    lines = [x for x in PAPER_VALUES.read_text().splitlines() if x and not x.startswith("#")]
+    got = [r for r in csv.DictReader(lines) if r["table"] == table]
+    if not got:
+        return ""
+    metrics = list(dict.fromkeys(r["metric"] for r in got))
+    names = list(dict.fromkeys(r["row"] for r in got))
+    out = ["", "The paper's numbers (HumanML3D, its evaluator; for reference, not comparable cell by cell):", "",
+           "| row | " + " | ".join(metrics) + " |", "|---" * (len(metrics) + 1) + "|"]  # fmt: skip
+    for n in names:
+        vals = {r["metric"]: r["mean"] + (f"±{r['ci']}" if r["ci"] else "") for r in got if r["row"] == n}
+        out.append(f"| {n} | " + " | ".join(vals.get(m, "") for m in metrics) + " |")
+    return "\n".join(out) + "\n"
+
+
+def latent_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
+    """The latent-size figure: top-3 and FID against latent size (at 1/4) and downsampling
+    (at 32), as PNG and CSV."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = load_rows(sweep, profile, cells_dir, ("top3", "fid"))
+    points = []
+    for r in rows:
+        cell = next(c for c in sweep.cells if c.name == r.cell)
+        latent, down = int(cell.sets.get("latent_dim", 32)), int(cell.sets.get("downsample", 4))
+        points.append((latent, down, r.values.get("top3"), r.values.get("fid")))
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["latent_dim", "downsample", "top3", "top3_ci", "fid", "fid_ci"])
+    for lat, down, t3, fid in points:
+        w.writerow([lat, down, *(t3 or ("", "")), *(fid or ("", ""))])
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for ax, (fixed, vary, name) in zip(axes, ((4, 0, "latent size (1/4 downsampling)"),
+                                              (32, 1, "downsampling (latent 32)")), strict=True):  # fmt: skip
+        sel = sorted(p for p in points if (p[1] if vary == 0 else p[0]) == fixed and p[2] is not None)
+        xs = [p[vary] for p in sel]
+        ax.errorbar(xs, [p[2][0] for p in sel], yerr=[p[2][1] or 0 for p in sel], marker="o", label="top-3 ↑")
+        ax2 = ax.twinx()
+        ax2.errorbar(xs, [p[3][0] for p in sel], yerr=[p[3][1] or 0 for p in sel], marker="s", color="C1",
+                     label="FID ↓")  # fmt: skip
+        ax.set_xlabel(name if vary == 0 else "downsampling factor")
+        ax.set_ylabel("top-3")
+        ax2.set_ylabel("FID")
+        ax.set_xticks(xs)
+        ax.set_title(name)
+    fig.tight_layout()
+    png, csv_path = out / f"{sweep.name}.png", out / f"{sweep.name}.csv"
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    write_text_atomic(csv_path, buf.getvalue())
+    return [png, csv_path]
+
+
+def make_tables(files: list[str], profile: str = "cpu", cells: str = "results/tables", out: str | None = None,
+                formats: tuple[str, ...] = ("md", "tex", "csv")) -> list[Path]:  # fmt: skip
+    from harness.sweep import read_sweep
+
+    cells_dir = Path(cells)
+    out_dir = Path(out) if out else cells_dir / profile
+    written = []
+    for f in files:
+        sweep = read_sweep(f)
+        for layout in sweep.tables:
+            if layout == "latent":
+                written += latent_figure(sweep, profile, cells_dir, out_dir)
+                continue
+            if layout not in LAYOUTS:
+                raise ValueError(f"{f}: unknown table {layout!r}; known: {', '.join([*LAYOUTS, 'latent'])}")
+            rendered = render(sweep, layout, profile, cells_dir)
+            for fmt in formats:
+                path = out_dir / f"{layout}.{fmt}"
+                write_text_atomic(path, rendered[fmt])
+                written.append(path)
+    return written
+
+
+def _main(args: argparse.Namespace) -> int:
+    formats = tuple(args.format.split(","))
+    bad = sorted(set(formats) - {"md", "tex", "csv"})
+    if bad:
+        raise ValueError(f"--format {args.format}: md, tex and csv only")
+    for path in make_tables(args.files, args.profile, args.cells, args.out, formats):
+        print(path)
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("tables", help="the paper's tables and figure from sweep cell summaries",
+                       description=__doc__.split("\n\n")[1])  # fmt: skip
+    p.add_argument("files", nargs="+", metavar="FILE", help="sweep files (configs/sweeps/*.toml)")
+    p.add_argument("--profile", default="cpu", help="profile whose cells to read (default cpu)")
+    p.add_argument(
+        "--cells",
+        default="results/tables",
+        metavar="DIR",
+        help="where harness sweep wrote the cell summaries",
+    )
+    p.add_argument("--out", metavar="DIR", help="where to write (default CELLS/PROFILE)")
+    p.add_argument("--format", default="md,tex,csv", help="md,tex,csv (default all three)")
+    p.set_defaults(func=_main)

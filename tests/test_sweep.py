@@ -1,0 +1,79 @@
+"""``harness sweep`` and ``harness tables`` on the smoke profile: every cell of the ablation,
+latent and comparison sweeps trained and rolled out (a cell shared by two sweeps trained
+once, a second call all cached), then every table and the latent figure from the summaries."""
+
+import json
+import shutil
+
+import pytest
+
+from harness.cli import main
+from harness.sweep import plan, read_sweep
+from tests.test_evaluator import make_dataset
+
+SWEEPS = "configs/sweeps"
+
+
+@pytest.fixture(scope="module")
+def ready(tmp_path_factory):
+    from evaluators.contrastive import EvaluatorConfig
+    from evaluators.training import train_evaluator
+    from tests.test_evaluator import TINY as EV_TINY
+
+    root = tmp_path_factory.mktemp("sweep")
+    make_dataset(root / "physgt")
+    train_evaluator(make_dataset(root / "physgt_ev"), root / "evaluator", EvaluatorConfig(**EV_TINY), reps=2,
+                    progress=False)  # fmt: skip
+    return root
+
+
+def _args(root, *extra):
+    return ["--profile", "smoke", "--data", str(root / "physgt"), "--evaluator", str(root / "evaluator"),
+            "--cache", str(root / "cache"), "--out", str(root / "tables"), "--quiet", "--jobs", "2", *extra]  # fmt: skip
+
+
+def test_every_cell_config_is_validated_before_anything_runs(ready, tmp_path):
+    bad = tmp_path / "bad.toml"
+    text = open(f"{SWEEPS}/mind_ablation.toml").read().replace('set = { use_hip = false }', 'set = { use_hip = 3 }')
+    bad.write_text(text)
+    with pytest.raises(ValueError, match="cell R4: .*use_hip expects bool"):
+        plan(read_sweep(bad), "smoke", ready / "physgt", ready / "evaluator", tmp_path / "cache")
+    assert not (tmp_path / "cache").exists()
+
+
+def test_smoke_sweeps_then_tables(ready, capsys):
+    root = ready
+    for name in ("mind_ablation", "mind_latent", "comparison"):
+        assert main(["sweep", f"{SWEEPS}/{name}.toml", *_args(root)]) == 0
+    trained = list((root / "cache" / "train").iterdir())
+    # 6 ablation rows + 4 latent points (L32_D4 is R6) + PDP + MIND (R6 again): 11 trainings
+    assert len(trained) == 11
+    capsys.readouterr()
+    assert main(["sweep", f"{SWEEPS}/mind_ablation.toml", *_args(root)]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": cached") == 12 and ": to do" not in out
+    files = [f"{SWEEPS}/{n}.toml" for n in ("mind_ablation", "mind_latent", "comparison")]
+    assert main(["tables", *files, "--profile", "smoke", "--cells", str(root / "tables")]) == 0
+    made = root / "tables" / "smoke"
+    for layout in ("ablation", "physics_ablation", "comparison", "physics_comparison"):
+        for fmt in ("md", "tex", "csv"):
+            assert (made / f"{layout}.{fmt}").stat().st_size > 0
+    assert (made / "mind_latent.png").stat().st_size > 1000 and (made / "mind_latent.csv").exists()
+    comparison = (made / "comparison.md").read_text()
+    assert "— (not built yet)" in comparison and "Top-3 / Phys-GT" in comparison and "**" in comparison
+    assert "The paper's numbers" in comparison and "0.7299±0.0042" in comparison
+    ablation = (made / "ablation.md").read_text()
+    for r in ("R1", "R2", "R3", "R4", "R5", "R6"):
+        assert f"| {r}:" in ablation
+    assert "state_adaln" in ablation  # the footer names the fields every row keeps
+
+
+def test_a_row_of_another_evaluator_is_refused(ready, tmp_path):
+    cells = tmp_path / "tables"
+    shutil.copytree(ready / "tables", cells)
+    victim = cells / "smoke" / "comparison" / "pdp_seed0.json"
+    summary = json.loads(victim.read_text())
+    summary["sweep"]["evaluator_hash"] = "somewhere-else"
+    victim.write_text(json.dumps(summary))
+    assert main(["tables", f"{SWEEPS}/comparison.toml", "--profile", "smoke", "--cells", str(cells)]) == 0
+    assert "refused: data / evaluator hash" in (cells / "smoke" / "comparison.md").read_text()
