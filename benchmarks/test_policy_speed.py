@@ -40,7 +40,33 @@ def _pdp_policy(name: str):
     return PDPPolicy(cfg, PDPModel(cfg, backbone.width), *norm, backbone)
 
 
+def _uniphys_policy(name: str, schedule: str = "pyramid"):
+    from methods.uniphys.action_vae import ActionVAE
+    from methods.uniphys.config import UniPhysConfig
+    from methods.uniphys.model import UniPhysModel
+    from methods.uniphys.policy import UniPhysPolicy
+    from methods.uniphys.train import Norm
+
+    cfg = load(UniPhysConfig, config_path("uniphys", name))
+    torch.manual_seed(0)
+    backbone = load_backbone(cfg.text_encoder)
+    stats = {
+        "state_mean": [0.0] * 358,
+        "state_std": [1.0] * 358,
+        "action_mean": [0.0] * 69,
+        "action_std": [1.0] * 69,
+    }
+    vae = ActionVAE(cfg.vae_latent, cfg.vae_width, cfg.vae_layers).eval()
+    norm = Norm(stats, torch.zeros(cfg.vae_latent), torch.ones(cfg.vae_latent))
+    return UniPhysPolicy(cfg, UniPhysModel(cfg, backbone.width), vae, norm, backbone, schedule=schedule)
+
+
 def _policy(name: str, method: str = "mind"):
+    if method.startswith("uniphys"):
+        key = (method, name)
+        if key not in _CACHE:
+            _CACHE[key] = _uniphys_policy(name, "full" if method.endswith("full") else "pyramid")
+        return _CACHE[key]
     if method == "pdp":
         if ("pdp", name) not in _CACHE:
             _CACHE[("pdp", name)] = _pdp_policy(name)
@@ -64,13 +90,25 @@ def _policy(name: str, method: str = "mind"):
 
 @pytest.mark.parametrize("batch", [1, 32])
 @pytest.mark.parametrize("config", ["cpu", "paper"])
-@pytest.mark.parametrize("method", ["mind", "pdp"])
+@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "uniphys_full"])
 def test_policy_latency(benchmark, method, config, batch):
     torch.set_num_threads(1)
     policy = _policy(config, method)
     hist = np.zeros((batch, policy.history, 358))
     with torch.inference_mode():
         policy.begin(["a person walks forward and waves"] * batch, hist[:, -1], 0)
+        if method.startswith("uniphys"):
+            # one chunk of `horizon` control steps: the plan, then the decodes that follow it
+            for _ in range(policy.cfg.warmup_steps):
+                policy.act(hist)
+            steps = policy.cfg.horizon
+            benchmark.pedantic(lambda: [policy.act(hist) for _ in range(steps)], rounds=2 if config == "paper" else 5,
+                               warmup_rounds=1)  # fmt: skip
+            if benchmark.stats is not None:
+                per_step = benchmark.stats["mean"] / steps
+                benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
+                benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
+            return
         benchmark.pedantic(lambda: policy.act(hist), rounds=5 if config == "paper" else 20, warmup_rounds=1)
     if benchmark.stats is None:  # --benchmark-disable: the call ran once as a smoke test, unmeasured
         return
@@ -81,7 +119,7 @@ def test_policy_latency(benchmark, method, config, batch):
 
 
 @pytest.mark.parametrize("batch", [1, 32])
-@pytest.mark.parametrize("method", ["mind", "pdp"])
+@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "uniphys_full"])
 def test_closed_loop_real_time_factor(benchmark, method, batch):
     """cpu config, 2 s episodes: simulated seconds per wall second (policy + physics)."""
     torch.set_num_threads(1)

@@ -39,7 +39,11 @@ import numpy as np
 
 GROUP = "harness.methods"
 #: methods of this source tree, for a checkout that was never pip-installed
-_BUILTIN = {"mind": "methods.mind.plugin:MIND", "pdp": "methods.pdp.plugin:PDP"}
+_BUILTIN = {
+    "mind": "methods.mind.plugin:MIND",
+    "pdp": "methods.pdp.plugin:PDP",
+    "uniphys": "methods.uniphys.plugin:UniPhys",
+}
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class SamplingOption:
     """One inference setting a method's ``load`` takes; the CLI flag is ``--name-with-dashes``."""
 
     name: str
-    type: type  # int or float
+    type: type  # int, float or str
     help: str
     metavar: str = "X"
     minimum: float | None = None  # refused below this (by the CLI, naming the flag)

@@ -12,7 +12,7 @@ and the output hashes of the stages it reads. ``OUT/reproduce.json`` records eac
 stage (command, key, output hash, summary path, wall time), written atomically after every
 stage; a second call skips each stage whose key and output are unchanged, and an
 interrupted stage is resumed by its own command (collection, evaluator and training resume
-where they stopped). The baselines join ``STAGES`` as they are built (PDP so far).
+where they stopped). The baselines join ``STAGES`` as they are built (PDP and UniPhys so far).
 """
 
 from __future__ import annotations
@@ -201,6 +201,20 @@ STAGES: tuple[Stage, ...] = (
         ("pdp", "evaluator"), lambda o: o / "run" / "pdp",
         lambda o: _rollouts_hash(o / "run" / "pdp"), _run_config, 360,
     ),
+    Stage(
+        "uniphys",
+        lambda o, w: ["train", "--method", "uniphys", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "uniphys" / "cpu")],
+        ("physgt",), lambda o: o / "uniphys" / "cpu",
+        lambda o: _weights_hash(o / "uniphys" / "cpu" / "model.pt", ("model", "vae", "latent_mean", "latent_std")),
+        _train_config, 1800,
+    ),
+    Stage(
+        "run_uniphys",
+        lambda o, w: ["run", "--method", "uniphys", "--ckpt", str(o / "uniphys" / "cpu" / "model.pt"),
+                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "uniphys")],
+        ("uniphys", "evaluator"), lambda o: o / "run" / "uniphys",
+        lambda o: _rollouts_hash(o / "run" / "uniphys"), _run_config, 480,
+    ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
 
@@ -219,6 +233,10 @@ PROFILES: dict[str, dict[str, list[str]]] = {
         "pdp": ["--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5", "--set", "batch=8",
                 "--set", "width=32", "--set", "dec_layers=1", "--set", "enc_layers=1"],
         "run_pdp": ["--reps", "1", "--batch", "64"],
+        "uniphys": ["--set", "iters=10", "--set", "vae_iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5",
+                    "--set", "batch=8", "--set", "width=32", "--set", "layers=1", "--set", "heads=2", "--set", "ffn=64",
+                    "--set", "vae_width=32", "--set", "vae_layers=1", "--set", "vae_batch=32"],
+        "run_uniphys": ["--reps", "1", "--batch", "64"],
     },
 }  # fmt: skip
 
@@ -358,13 +376,13 @@ def _main(args: argparse.Namespace) -> int:
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "reproduce",
-        help="run the whole default pipeline (library, collection, evaluator, MIND, PDP, runs), cached and resumable",
+        help="run the whole default pipeline (library, collection, evaluator, MIND and the baselines, runs), cached and resumable",
         description="Every stage of the default pipeline in order, each one of the project's commands "
         "with its own defaults: " + "; ".join(f"{s.name}: harness {' '.join(s.argv(Path('OUT'), 2))}"
                                               for s in STAGES)
         + ". Each stage is cached by content (its command, resolved config and inputs' hashes): a "
         "second call skips what is up to date, and an interrupted stage resumes. OUT/reproduce.json "
-        "records every stage's command, hashes, summary and wall time. About 2.5 hours on 2 cores.",
+        "records every stage's command, hashes, summary and wall time. About 3 hours on 2 cores.",
     )  # fmt: skip
     p.add_argument("--out", default="runs", metavar="DIR", help="where every stage writes (default runs)")
     p.add_argument(

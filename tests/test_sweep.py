@@ -34,7 +34,11 @@ def _args(root, *extra):
 
 def test_every_cell_config_is_validated_before_anything_runs(ready, tmp_path):
     bad = tmp_path / "bad.toml"
-    text = open(f"{SWEEPS}/mind_ablation.toml").read().replace('set = { use_hip = false }', 'set = { use_hip = 3 }')
+    text = (
+        open(f"{SWEEPS}/mind_ablation.toml")
+        .read()
+        .replace("set = { use_hip = false }", "set = { use_hip = 3 }")
+    )
     bad.write_text(text)
     with pytest.raises(ValueError, match="cell R4: .*use_hip expects bool"):
         plan(read_sweep(bad), "smoke", ready / "physgt", ready / "evaluator", tmp_path / "cache")
