@@ -23,6 +23,10 @@ and actions (B, chunk, 69) PD targets in radians. A policy with a clock (MIND's
 ``elapsed_time``) also has ``frame`` (B,) int: the index in its episode of the newest state
 of the next ``act``'s history. It counts it itself from ``begin``, as the rollout loop runs
 every returned action; tools that ask from other frames (teacher forcing, DAgger) set it.
+A policy with ``needs_sim_state = True`` (one that drives the tracking expert) gets
+``act(state_history, qpos, qvel)``: the simulator's positions (B, 76) and velocities
+(B, 75) too. A policy that can change its caption mid-episode has ``can_change_text = True``
+and ``change_text(texts, which)`` (``harness generate``).
 
 A new method is one folder under ``methods/``: config dataclass, model, plugin, one TOML per
 size, and one line in the entry-point group of ``pyproject.toml``.

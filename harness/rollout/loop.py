@@ -3,7 +3,9 @@
 Every episode starts from the standardised neutral standing pose at rest and lasts as many
 control steps as its test clip has frames. The policy sees a FIFO of the last ``h`` states,
 filled with the initial state at reset, and returns ``chunk`` actions per call, all of which
-are executed before it is called again. A fall (root below 0.3 m, ``harness.sim.env``) is
+are executed before it is called again. A policy with ``needs_sim_state`` (one that drives
+the tracking expert, which needs the full simulator state) is also given the current qpos
+(B, 76) and qvel (B, 75); the others see only the 358-d states. A fall (root below 0.3 m, ``harness.sim.env``) is
 recorded with its frame; the episode runs on to its length so that every method is measured
 over the same horizon.
 """
@@ -68,6 +70,7 @@ def rollout(
         disable=not progress,
     )
     h, chunk = int(policy.history), int(policy.chunk)
+    sim_state = bool(getattr(policy, "needs_sim_state", False))
     for b, lo in enumerate(range(0, len(order), batch)):
         ids = order[lo : lo + batch]
         part = [jobs[j][2] for j in ids]
@@ -103,7 +106,10 @@ def rollout(
                         texts[k] = pending[k].pop(0)[1]
                         switched[k].append((t - 1, texts[k]))
                     policy.change_text(list(texts), due)
-                actions = np.asarray(policy.act(hist), dtype=np.float64)
+                if sim_state:  # a tracker-based method reads the simulator's state too
+                    actions = np.asarray(policy.act(hist, env.qpos, env.qvel), dtype=np.float64)
+                else:
+                    actions = np.asarray(policy.act(hist), dtype=np.float64)
                 if actions.shape != (n, chunk, ACTION_DIM):
                     raise ValueError(
                         f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}"

@@ -1,0 +1,58 @@
+"""CLoSD (ID tracker) and plan-then-track (the Kimodo++ analogue) as ``harness.methods``
+plugins: one trained planner (``harness train --method closd``), two loops."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from harness.methods import SamplingOption
+from methods.closd.config import ClosdConfig
+from methods.common.checkpoint import read_final
+
+
+class CLoSD:
+    name = "closd"
+    label = "CLoSD (ID tracker)"
+    loop = "closed"
+    config_class = ClosdConfig
+    sampling_options = (
+        SamplingOption("guidance", float, "the planner's classifier-free guidance scale (default: the config's, 5)",
+                       "W", 0.0),
+    )  # fmt: skip
+
+    @classmethod
+    def train(cls, data, cfg: ClosdConfig, out: Path, progress: bool = True, provenance: dict | None = None,
+              stop_after: int | None = None) -> Path | None:  # fmt: skip
+        from methods.closd.train import train
+
+        return train(data, cfg, out, progress, provenance, stop_after)
+
+    @classmethod
+    def load(cls, checkpoint: str | Path, guidance: float | None = None):
+        from harness.text import load_backbone
+        from methods.closd.model import Planner
+        from methods.closd.policy import ClosdPolicy
+
+        ckpt = read_final(checkpoint, "closd")
+        cfg = ClosdConfig(**ckpt["config"])
+        planner = Planner(cfg, ckpt["text_width"])
+        planner.load_state_dict(ckpt["ema"])
+        policy = ClosdPolicy(cfg, planner, ckpt["frame_mean"], ckpt["frame_std"], load_backbone(cfg.text_encoder),
+                             cls.loop, guidance)  # fmt: skip
+        policy.checkpoint = ckpt
+        return policy
+
+
+class PlanTrack(CLoSD):
+    """The same planner open loop: the whole episode planned from the caption alone, each 2 s
+    from the planner's own previous plan, and tracked by the expert from the neutral pose.
+    Its checkpoint is the CLoSD planner's (``harness train --method closd``)."""
+
+    name = "plan_track"
+    label = "plan-then-track (Kimodo++ analogue)"
+    loop = "open"
+    checkpoint_method = "closd"
+
+    @classmethod
+    def train(cls, data, cfg, out, progress=True, provenance=None, stop_after=None):
+        raise ValueError("plan_track uses the CLoSD planner: train it with `harness train --method closd`")

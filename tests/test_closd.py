@@ -1,0 +1,111 @@
+"""CLoSD (ID tracker) and plan-then-track: the planner's frames, its training on the motion
+library a collection was made from, the closed and open loops with the tracking expert in the
+rollout loop, and bad input."""
+
+import numpy as np
+import pytest
+import torch
+
+from harness.cli import main
+from harness.data.episodes import load_dataset
+from harness.rollout.loop import Item, rollout
+from methods.closd.config import ClosdConfig
+from methods.closd.frames import anchor_of, to_frames, to_qpos, upsample
+from methods.closd.plugin import CLoSD, PlanTrack
+from methods.common import checkpoint as ck
+
+TINY = dict(width=32, layers=1, heads=2, ffn=64, batch=8, iters=6, checkpoint_every=3, warmup=2, dropout=0.0)
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    from harness.motion.library import LibraryConfig, build_procedural_library
+
+    root = tmp_path_factory.mktemp("closd")
+    build_procedural_library(
+        root / "motions", LibraryConfig(clips=29, seed=2, mirror=False), workers=1, progress=False
+    )
+    assert main(["collect", "--motions", str(root / "motions"), "--out", str(root / "physgt"), "--clips", "4",
+                 "--noisy", "0", "--no-retries", "--workers", "1", "--quiet"]) == 0  # fmt: skip
+    return root, load_dataset(root / "physgt")
+
+
+@pytest.fixture(scope="module")
+def trained(collected):
+    root, data = collected
+    return CLoSD.train(data, ClosdConfig(**TINY), root / "planner", progress=False)
+
+
+def test_frames_are_relative_to_the_anchor_and_invert_exactly(collected):
+    from harness.motion.store import load_library
+
+    root, _ = collected
+    q = load_library(root / "motions")[0].to_qpos()
+    xy, yaw = anchor_of(q[5])
+    f = to_frames(q, xy, yaw)
+    assert np.allclose(f[5, :2], 0.0)  # the anchor frame stands at the origin, facing +x
+    assert np.isclose(np.arctan2(f[5, 4], f[5, 3]), 0.0, atol=1e-9)
+    back = to_qpos(f, xy, yaw)
+    sign = np.sign(np.sum(back[:, 3:7] * q[:, 3:7], axis=1, keepdims=True))
+    np.testing.assert_allclose(
+        np.concatenate([back[:, :3], back[:, 3:7] * sign, back[:, 7:]], 1), q, atol=1e-9
+    )
+    # the same motion elsewhere, facing elsewhere, gives the same frames
+    moved = q.copy()
+    moved[:, :2] += [3.0, -2.0]
+    np.testing.assert_allclose(to_frames(moved, xy + [3.0, -2.0], yaw), f, atol=1e-9)
+    up = upsample(q[2::2][:4], 2, q[0])
+    assert up.shape == (8, 76) and np.allclose(up[1::2], q[2:10:2])
+
+
+def test_training_resumes_exactly(collected, trained, tmp_path):
+    _, data = collected
+    cfg = ClosdConfig(**TINY)
+    assert CLoSD.train(data, cfg, tmp_path, progress=False, stop_after=3) is None
+    resumed = ck.load(CLoSD.train(data, cfg, tmp_path, progress=False))
+    full = ck.load(trained)
+    for k in full["ema"]:
+        torch.testing.assert_close(resumed["ema"][k], full["ema"][k], rtol=0, atol=0)
+
+
+def test_closed_and_open_loops_with_the_tracker(trained):
+    for cls, loop in ((CLoSD, "closed"), (PlanTrack, "open")):
+        policy = cls.load(trained)
+        assert policy.needs_sim_state and policy.options["loop"] == loop
+        rolls = rollout(policy, [[Item("a person walks", 70), Item("a person waves", 30)]], progress=False)
+        assert [len(r.states) for r in rolls] == [70, 30] and all(np.isfinite(r.qpos).all() for r in rolls)
+        assert len(policy.plans) == 2  # a plan every 2 s: at frames 0 and 60
+    # open loop: the plans never read the simulation; closed loop: the second one does
+    plans = {}
+    for cls in (CLoSD, PlanTrack):
+        out = []
+        for noise in (0.0, 0.3):
+            p = cls.load(trained)
+            p.begin(["a person walks"], np.zeros((1, 358)), 0)
+            rng = np.random.default_rng(0)
+            from harness.sim.model import build_model
+            from harness.sim.pose import neutral_qpos
+
+            q0 = neutral_qpos(build_model())
+            for t in range(61):
+                q = q0.copy()
+                if t > 0:  # the same start, then other simulated frames
+                    q[7:] += noise * rng.standard_normal(69)
+                p.act(np.zeros((1, 1, 358)), q[None], np.zeros((1, 75)))
+            out.append(p.plans[1])
+        plans[cls.name] = out
+    assert np.allclose(*plans["plan_track"]) and not np.allclose(*plans["closd"])
+
+
+def test_bad_input(collected, trained, tmp_path):
+    _, data = collected
+    with pytest.raises(ValueError, match="plan_track uses the CLoSD planner"):
+        PlanTrack.train(data, ClosdConfig(**TINY), tmp_path)
+    with pytest.raises(ValueError, match="loop 'sideways'"):
+        from methods.closd.policy import ClosdPolicy
+
+        ClosdPolicy(ClosdConfig(**TINY), None, [0.0], [1.0], None, loop="sideways")
+    from methods.mind.plugin import MIND
+
+    with pytest.raises(ck.CheckpointError, match="a checkpoint of method 'closd'"):
+        MIND.load(trained)
