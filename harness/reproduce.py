@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -285,8 +286,11 @@ def _is_current(stage: Stage, out: Path, done: dict | None, key: str) -> bool:
 
 
 def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = None, until: str | None = None,
-              force: bool = False, dry_run: bool = False, progress: bool = True, profile: str = "default") -> dict:  # fmt: skip
-    """Run (or skip, when cached) every stage from ``start`` to ``until``; returns the record."""
+              force: bool = False, dry_run: bool = False, progress: bool = True, profile: str = "default",
+              jobs: int = 1) -> dict:  # fmt: skip
+    """Run (or skip, when cached) every stage from ``start`` to ``until``; returns the record.
+    ``jobs`` > 1 runs that many stages at once when their inputs are ready (after the
+    collection: the evaluator and the trainings), each child with one torch thread."""
     from harness.provenance import provenance
 
     if profile not in PROFILES:
@@ -298,6 +302,8 @@ def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = No
     hi = NAMES.index(until) + 1 if until else len(STAGES)
     if lo >= hi:
         raise ValueError(f"--from {start} comes after --until {until}")
+    if jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {jobs}")
     out = Path(out)
     record = _load_record(out)
     if record.get("profile", profile) != profile:
@@ -306,18 +312,25 @@ def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = No
         )
     record["profile"] = profile
     record["provenance"] = provenance(
-        {"out": str(out), "workers": workers, "from": start, "until": until, "profile": profile}
+        {"out": str(out), "workers": workers, "from": start, "until": until, "profile": profile, "jobs": jobs}
     )
+    env = dict(os.environ)
+    if jobs > 1:  # several stages share the cores: one torch thread each
+        env["OMP_NUM_THREADS"] = "1"
     t_all = time.perf_counter()
-    chosen = STAGES[lo:hi]
+    chosen = list(STAGES[lo:hi])
+    total, names = len(chosen), [s.name for s in chosen]
     left = sum(s.estimate_s for s in chosen)
-    pending: set[str] = set()  # stages a dry run would run
+    todo: dict[str, tuple[list[str], str, dict]] = {}  # stage -> (argv, key, inputs) still to run
+    pending: set[str] = set()  # stages to run in this call (a dry run only lists them)
     for i, stage in enumerate(chosen, start=1):
         argv = stage.argv(out, workers) + PROFILES[profile].get(stage.name, [])
-        head = f"[reproduce {i}/{len(chosen)}] {stage.name}: harness {' '.join(argv)}"
-        if dry_run and pending.intersection(stage.inputs):
-            print(f"{head}\n    would run (after {', '.join(sorted(pending.intersection(stage.inputs)))})")
+        head = f"[reproduce {i}/{total}] {stage.name}: harness {' '.join(argv)}"
+        if pending.intersection(stage.inputs):
+            after = ", ".join(sorted(pending.intersection(stage.inputs)))
+            print(f"{head}\n    to run after {after}", flush=True)
             pending.add(stage.name)
+            todo[stage.name] = (argv, "", {})
             continue
         missing = [n for n in stage.inputs if n not in record["stages"]]
         if missing:
@@ -332,40 +345,71 @@ def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = No
             print(f"{head}\n    up to date (key {key}, output {done['output_hash']}), skipped", flush=True)
             left -= stage.estimate_s
             continue
-        if profile == "default":
-            print(f"{head}\n    about {_duration(stage.estimate_s)} on 2 cores; about {_duration(left)} left in all",
-                  flush=True)  # fmt: skip
-        else:
-            print(head, flush=True)
-        if dry_run:
-            pending.add(stage.name)
+        print(f"{head}\n    to run" + (f" (about {_duration(stage.estimate_s)} on 2 cores)" if profile == "default" else ""),
+              flush=True)  # fmt: skip
+        pending.add(stage.name)
+        todo[stage.name] = (argv, key, inputs)
+    if dry_run:
+        record["wall_seconds_this_call"] = round(time.perf_counter() - t_all, 1)
+        return record
+    by_name = {s.name: s for s in chosen}
+    running: dict[str, tuple[subprocess.Popen, float, str, dict]] = {}
+    finished = 0
+    while todo or running:
+        # ready: to do, and every input made (``pending`` holds what is still to do or running)
+        ready = [n for n in names if n in todo and not pending.intersection(by_name[n].inputs)]
+        ready.sort(key=lambda n: -by_name[n].estimate_s)  # the longest first: it bounds the wall time
+        while ready and len(running) < jobs:
+            name = ready.pop(0)
+            stage = by_name[name]
+            argv, key, inputs = todo.pop(name)
+            if not key:  # its inputs ran in this call: key it now
+                inputs = {n: record["stages"][n]["output_hash"] for n in stage.inputs}
+                key = _key(stage, argv, out, inputs)
+            alone = not running and not ready
+            cmd = [sys.executable, "-m", "harness.cli", *argv] + ([] if progress and alone else ["--quiet"])
+            eta = f"; about {_duration(left)} of stages left in all" if profile == "default" else ""
+            print(f"[reproduce] {name} started{eta}", flush=True)
+            running[name] = (subprocess.Popen(cmd, env=env), time.perf_counter(), key, inputs)
+        if not running:
+            raise ValueError(f"stages {', '.join(todo)} cannot start: an input of theirs was not made")
+        time.sleep(0.2)
+        for name, (proc, t0, key, inputs) in list(running.items()):
+            rc = proc.poll()
+            if rc is None:
+                continue
+            del running[name]
+            if rc != 0:
+                for other, (p2, *_rest) in running.items():
+                    p2.terminate()
+                    print(f"[reproduce] {other} stopped (it resumes on the next call)", flush=True)
+                raise ValueError(
+                    f"stage {name} failed (exit {rc}): harness {' '.join(by_name[name].argv(out, workers))}"
+                )
+            stage = by_name[name]
+            seconds = time.perf_counter() - t0
+            record["stages"][name] = {
+                "command": "harness " + " ".join(proc.args[3:]).replace(" --quiet", ""), "key": key, "inputs": inputs,
+                "output": str(stage.output(out)), "output_hash": stage.output_hash(out),
+                "summary": str(stage.summary(out)), "wall_seconds": round(seconds, 1),
+                "torch_threads": env.get("OMP_NUM_THREADS", "all cores"),
+                "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            }  # fmt: skip
+            write_json_atomic(out / RECORD, record)
+            pending.discard(name)
             left -= stage.estimate_s
-            continue
-        t0 = time.perf_counter()
-        cmd = [sys.executable, "-m", "harness.cli", *argv] + ([] if progress else ["--quiet"])
-        rc = subprocess.run(cmd).returncode
-        if rc != 0:
-            raise ValueError(f"stage {stage.name} failed (exit {rc}): harness {' '.join(argv)}")
-        seconds = time.perf_counter() - t0
-        record["stages"][stage.name] = {
-            "command": "harness " + " ".join(argv), "key": key, "inputs": inputs,
-            "output": str(stage.output(out)), "output_hash": stage.output_hash(out),
-            "summary": str(stage.summary(out)), "wall_seconds": round(seconds, 1),
-            "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        }  # fmt: skip
-        write_json_atomic(out / RECORD, record)
-        left -= stage.estimate_s
-        print(f"[reproduce {i}/{len(chosen)}] {stage.name} done in {_duration(seconds)}", flush=True)
+            finished += 1
+            print(f"[reproduce] {name} done in {_duration(seconds)} ({finished} of {len(names)} stages this call)",
+                  flush=True)  # fmt: skip
     record["wall_seconds_this_call"] = round(time.perf_counter() - t_all, 1)
-    if not dry_run:
-        write_json_atomic(out / RECORD, record)
+    write_json_atomic(out / RECORD, record)
     return record
 
 
 def _main(args: argparse.Namespace) -> int:
     record = reproduce(
         args.out, args.workers, start=args.start, until=args.until, force=args.force, dry_run=args.dry_run,
-        progress=not args.quiet, profile=args.profile,
+        progress=not args.quiet, profile=args.profile, jobs=args.jobs,
     )  # fmt: skip
     for name, st in record["stages"].items():
         print(f"{name:16s} {st['output_hash']}  {_duration(st['wall_seconds']):>14s}  {st['summary']}")
@@ -391,6 +435,11 @@ def add_parser(sub) -> None:
         default=2,
         help="processes of the library and collection stages (default 2)",
     )
+    p.add_argument(
+        "--jobs", type=positive_int, default=2,
+        help="stages at once when their inputs are ready, one torch thread each (default 2; 1: one at a time, "
+        "with all cores)",
+    )  # fmt: skip
     p.add_argument("--from", dest="start", choices=NAMES, metavar="STAGE", help="start at this stage")
     p.add_argument("--until", choices=NAMES, metavar="STAGE", help="stop after this stage")
     p.add_argument("--force", action="store_true", help="run the chosen stages even when they are up to date")
