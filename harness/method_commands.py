@@ -104,17 +104,6 @@ def run_train(opts: TrainOptions) -> dict:
     return summary
 
 
-def _caption_draws(items: list[dict], reps: int, seed: int):
-    from harness.rollout.loop import Item
-
-    out = []
-    for r in range(reps):
-        rng = np.random.default_rng([seed, 7, r])
-        out.append([Item(it["captions"][rng.integers(len(it["captions"]))], it["frames"], it["clip_id"], it["family"])
-                    for it in items])  # fmt: skip
-    return out
-
-
 def val_items(ev, data_dir: str) -> tuple[list[dict], np.ndarray]:
     """The Phys-GT validation episodes as run items, and their motion embeddings as the FID
     reference: for choosing inference settings (guidance, sampling steps) without looking
@@ -242,7 +231,7 @@ def run_method(opts: RunOptions) -> dict:
     from evaluators.evaluator import Evaluator
     from harness.methods import load_method
     from harness.provenance import provenance
-    from harness.rollout.loop import rollout
+    from harness.rollout.loop import caption_draws, rollout
     from harness.rollout.replay import log_rollout_set
     from harness.rollout.store import load_rollouts, write_rollouts
 
@@ -291,12 +280,12 @@ def run_method(opts: RunOptions) -> dict:
     recorded.update(checkpoint=str(ckpt_path), evaluator=str(ev_dir), protocol=protocol.to_dict(),
                     data=opts.data if opts.split == "val" else None)  # fmt: skip
     prov = provenance(recorded, policy.checkpoint.get("data_hash"), opts.seed)
-    rolls = rollout(policy, _caption_draws(items, protocol.reps, opts.seed), batch=opts.batch, seed=opts.seed,
+    rolls = rollout(policy, caption_draws(items, protocol.reps, opts.seed), batch=opts.batch, seed=opts.seed,
                     progress=opts.progress)  # fmt: skip
     if protocol.mm_texts > 0:
         pick = np.random.default_rng([opts.seed, 11]).choice(len(items), min(protocol.mm_texts, len(items)),
                                                               replace=False)  # fmt: skip
-        chosen = _caption_draws([items[i] for i in np.sort(pick)], 1, opts.seed + 1)[0]
+        chosen = caption_draws([items[i] for i in np.sort(pick)], 1, opts.seed + 1)[0]
         rolls += rollout(policy, [chosen] * protocol.mm_gens, batch=opts.batch, seed=opts.seed, group="mmodality",
                          progress=opts.progress)  # fmt: skip
     out_dir = opts.out_dir

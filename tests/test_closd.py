@@ -109,3 +109,30 @@ def test_bad_input(collected, trained, tmp_path):
 
     with pytest.raises(ck.CheckpointError, match="a checkpoint of method 'closd'"):
         MIND.load(trained)
+
+
+def test_kinematic_states_of_a_tracked_episode_match_its_simulated_ones(collected):
+    """The domain-gap path judges plans by states computed from qpos alone: on Phys-GT itself
+    they equal the simulated states in position and orientation, and velocities come close."""
+    from evaluators.kinematic import states_of_qpos
+    from harness.motion.kinematics import Kinematics
+    from harness.sim.model import build_model
+    from harness.sim.state import LAYOUT
+
+    _, data = collected
+    ep = data.split_episodes(data.episodes["split"].iloc[0]).iloc[0]
+    lo, n = int(ep.row_offset), int(ep.row_count)
+    sim = np.asarray(data.states[lo : lo + n])
+    kin = states_of_qpos(Kinematics(build_model()), np.asarray(data.qpos[lo : lo + n]))
+    for part in ("root_height", "body_pos", "body_rot6d"):
+        np.testing.assert_allclose(kin[:, LAYOUT[part]], sim[:, LAYOUT[part]], atol=1e-5)
+    for part in ("body_linvel", "body_angvel"):
+        err = np.abs(kin[:, LAYOUT[part]] - sim[:, LAYOUT[part]]).mean()
+        assert err < 0.5 * np.abs(sim[:, LAYOUT[part]]).mean(), part
+
+
+def test_open_loop_plans_for_the_domain_gap(trained):
+    from evaluators.domain_gap import plan_episodes
+
+    plans = plan_episodes(PlanTrack.load(trained), ["a person walks", "a person bows"], [70, 20], seed=0)
+    assert [p.shape for p in plans] == [(70, 76), (20, 76)] and all(np.isfinite(p).all() for p in plans)

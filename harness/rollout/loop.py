@@ -41,6 +41,17 @@ class Item:
         return [(0, self.caption), *self.switches]
 
 
+def caption_draws(items: list[dict], reps: int, seed: int) -> list[list[Item]]:
+    """``reps`` replications of test items (dicts with captions, frames, clip_id, family):
+    replication r answers one caption of each, drawn from (seed, r)."""
+    out = []
+    for r in range(reps):
+        rng = np.random.default_rng([seed, 7, r])
+        out.append([Item(it["captions"][rng.integers(len(it["captions"]))], it["frames"], it["clip_id"], it["family"])
+                    for it in items])  # fmt: skip
+    return out
+
+
 def _batch_seed(seed: int, group: str, batch: int) -> int:
     return int(np.random.SeedSequence([seed, len(group), batch]).generate_state(1)[0])
 
