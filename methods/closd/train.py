@@ -98,6 +98,10 @@ class Trainer:
     def norm(self, f: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(((f - self.mean) / self.std).astype(np.float32))
 
+    def trained_modules(self) -> list:
+        """The modules whose gradients a distributed run averages."""
+        return [self.model]
+
     def payload(self, final: bool) -> dict:
         out = {"config": self.cfg.to_dict(), "data_hash": self.data.data_hash, "text_width": self.backbone.width,
                "ema": self.ema.model.state_dict(), "frame_mean": self.mean.tolist(), "frame_std": self.std.tolist(),

@@ -15,7 +15,9 @@ The workspace owns everything else, identically for every method:
 * resume: a rerun with ``last.pt`` present continues from it, refusing one of another
   config or dataset (``key``);
 * ``stop_after``: stop at that iteration of the last stage with a resume point (preemptible
-  jobs), returning None.
+  jobs), returning None;
+* under ``torchrun`` (``methods.common.distributed``): every process draws its own batches
+  (the rank joins the seed), gradients are averaged over the processes, rank 0 writes.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from tqdm import tqdm
 
 from harness.io import write_text_atomic
 from methods.common import checkpoint as ck
+from methods.common import distributed
 
 LOG = "train_log.jsonl"
 
@@ -47,9 +50,10 @@ def cosine_warmup(it: int, warmup: int, total: int, base: float, floor: float = 
     return base * (floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0))))
 
 
-def iteration_seed(seed: int, stage: int, it: int) -> tuple[np.random.Generator, int]:
-    """(numpy generator, torch seed) of iteration ``it`` of stage ``stage``."""
-    ss = np.random.SeedSequence([seed, stage, it])
+def iteration_seed(seed: int, stage: int, it: int, rank: int = 0) -> tuple[np.random.Generator, int]:
+    """(numpy generator, torch seed) of iteration ``it`` of stage ``stage`` (of process
+    ``rank`` of a distributed run; a single process draws rank 0's)."""
+    ss = np.random.SeedSequence([seed, stage, it] + ([rank] if rank else []))
     return np.random.default_rng(ss), int(ss.generate_state(1, np.uint64)[0] % (2**63))
 
 
@@ -77,12 +81,16 @@ class Trainable(Protocol):
     def restore(self, ckpt: dict) -> None:
         """Load a resume point's state (``ckpt["resume"]`` and the rest of ``payload``)."""
 
+    # optional: ``trained_modules() -> list[nn.Module]``, whose gradients a distributed run
+    # averages (the modules the stages' optimisers step)
+
 
 class Workspace:
     def __init__(self, out: str | Path, method: str, key: dict, seed: int, progress: bool = True,
                  provenance: dict | None = None):  # fmt: skip
         self.out, self.method, self.key, self.seed = Path(out), method, key, int(seed)
-        self.progress, self.provenance = progress, provenance
+        self.rank, self.world = distributed.init()
+        self.progress, self.provenance = progress and self.rank == 0, provenance
         self.stage, self.it, self.seconds = 0, 0, 0.0
         self.history: list[dict] = []
 
@@ -94,8 +102,11 @@ class Workspace:
         }  # fmt: skip
 
     def save(self, trainable: Trainable, name: str = ck.LAST, final: bool = False) -> Path:
-        path = ck.save(self.out / name, self.state(trainable, final))
-        write_text_atomic(self.out / LOG, "".join(json.dumps(h) + "\n" for h in self.history))
+        path = self.out / name
+        if self.rank == 0:  # one writer; the others wait for it
+            ck.save(path, self.state(trainable, final))
+            write_text_atomic(self.out / LOG, "".join(json.dumps(h) + "\n" for h in self.history))
+        distributed.barrier()
         return path
 
     def resume(self, trainable: Trainable) -> bool:
@@ -125,6 +136,10 @@ class Workspace:
         self.out.mkdir(parents=True, exist_ok=True)
         self._trainable = trainable
         self.resume(trainable)
+        modules = getattr(trainable, "trained_modules", lambda: [])()
+        hooks = distributed.average_gradients(modules)
+        if self.world > 1 and not hooks:
+            raise ValueError(f"{self.method}: distributed training needs the trainer's trained_modules()")
         for index, stage in enumerate(stages):
             if index < self.stage:
                 continue
@@ -132,24 +147,31 @@ class Workspace:
             end = stage.iters if stop_after is None or not last else min(stage.iters, int(stop_after))
             self._loop(index, stage, end)
             if self.it < stage.iters:
+                for h in hooks:
+                    h.remove()
                 return None
             if not last:
                 if stage.after is not None:
                     stage.after()
                 self.stage, self.it = index + 1, 0
                 self.save(trainable)
-        final = self.state(trainable, final=True)
-        path = ck.save(self.out / ck.FINAL, final)
-        if final_extra is not None:
-            final_extra(final)
-        (self.out / ck.LAST).unlink(missing_ok=True)
+        for h in hooks:
+            h.remove()
+        path = self.out / ck.FINAL
+        if self.rank == 0:
+            final = self.state(trainable, final=True)
+            ck.save(path, final)
+            if final_extra is not None:
+                final_extra(final)
+            (self.out / ck.LAST).unlink(missing_ok=True)
+        distributed.barrier()
         return path
 
     def _loop(self, index: int, stage: Stage, end: int) -> None:
         bar = tqdm(total=stage.iters, initial=self.it, desc=stage.label, disable=not self.progress)
         while self.it < end:
             t0 = time.perf_counter()
-            rng, tseed = iteration_seed(self.seed, index, self.it)
+            rng, tseed = iteration_seed(self.seed, index, self.it, self.rank)
             torch.manual_seed(tseed)
             losses = stage.step(self.it, rng)
             self.it += 1

@@ -89,6 +89,10 @@ class Trainer:
         self.key = {"config": cfg.to_dict(), "data_hash": data.data_hash}
         self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
 
+    def trained_modules(self) -> list:
+        """The modules whose gradients a distributed run averages."""
+        return [self.model]
+
     def payload(self, final: bool) -> dict:
         out = {
             "config": self.cfg.to_dict(), "data_hash": self.data.data_hash, "text_width": self.backbone.width,

@@ -90,6 +90,10 @@ class Trainer:
         self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
 
     # -------------------------------------------------------------- checkpoints
+    def trained_modules(self) -> list:
+        """The modules whose gradients a distributed run averages."""
+        return [self.model, *([self.vae] if self.vae is not None else [])]
+
     def payload(self, final: bool) -> dict:
         out = {
             "config": self.cfg.to_dict(), "data_hash": self.data.data_hash, "text_width": self.backbone.width,
