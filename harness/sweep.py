@@ -191,6 +191,27 @@ class LocalExecutor:
             return list(pool.map(one, argvs))
 
 
+class RayExecutor:
+    """Jobs as child processes on the nodes of a Ray cluster, one CPU and one torch thread
+    each. Every node must see the data, evaluator and cache directories at the same paths (a
+    shared file system)."""
+
+    def __init__(self, address: str | None = None, progress: bool = True):
+        self.address, self.progress = address, progress
+
+    def run(self, argvs: list[tuple[str, ...]]) -> list[int]:
+        from harness.executors import ray_session
+
+        def one(argv, quiet):
+            env = {**os.environ, "OMP_NUM_THREADS": "1"}
+            return subprocess.run([sys.executable, "-m", "harness.cli", *argv, *quiet], env=env).returncode
+
+        with ray_session(self.address) as ray:
+            task = ray.remote(num_cpus=1)(one)
+            quiet = () if self.progress else ("--quiet",)
+            return ray.get([task.remote(a, quiet) for a in argvs])
+
+
 def _done(job: Job) -> bool:
     """A finished cache entry of this key; one holding another key is refused."""
     marker = job.out / "sweep_key.json"
@@ -205,13 +226,16 @@ def _done(job: Job) -> bool:
 def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt", evaluator: str = "runs/evaluator",
               cache: str = "runs/sweeps", out: str = "results/tables", seeds: list[int] | None = None,
               only: list[str] | None = None, jobs: int = 1, dry_run: bool = False, force: bool = False,
-              progress: bool = True, executor=None) -> dict:  # fmt: skip
+              progress: bool = True, executor=None, ray_address: str | None = None) -> dict:  # fmt: skip
     sweep = read_sweep(path)
     cache_dir, ev_dir = Path(cache), Path(evaluator)
     if not (ev_dir / "evaluator.pt").is_file():
         raise ValueError(f"--evaluator {ev_dir}: no evaluator.pt (train one with `harness train-evaluator`)")
     planned = plan(sweep, profile, Path(data), ev_dir, cache_dir, seeds, only)
-    executor = executor or LocalExecutor(jobs, progress)
+    if executor == "ray":
+        executor = RayExecutor(ray_address, progress)
+    elif executor in (None, "local"):
+        executor = LocalExecutor(jobs, progress)
     t0 = time.perf_counter()
     todo = [j for j in planned if force or not _done(j)]
     for j in planned:
@@ -264,7 +288,7 @@ def _main(args: argparse.Namespace) -> int:
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else None
     only = args.only.split(",") if args.only else None
     r = run_sweep(args.file, args.profile, args.data, args.evaluator, args.cache, args.out, seeds, only, args.jobs,
-                  args.dry_run, args.force, not args.quiet)  # fmt: skip
+                  args.dry_run, args.force, not args.quiet, args.executor, args.ray_address)  # fmt: skip
     print(json.dumps({k: v for k, v in r.items() if k != "summaries"}, indent=2))
     return 0
 
@@ -297,5 +321,12 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--dry-run", action="store_true", help="list the jobs and what is cached; run nothing")
     p.add_argument("--force", action="store_true", help="run every job again")
+    p.add_argument(
+        "--executor", choices=("local", "ray"), default="local",
+        help="local: child processes here, --jobs at a time (default); ray: tasks on a Ray cluster",
+    )  # fmt: skip
+    p.add_argument(
+        "--ray-address", metavar="ADDR", help="Ray cluster to connect to (default RAY_ADDRESS, else local)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_main)

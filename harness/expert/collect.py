@@ -305,6 +305,23 @@ def _track_clip(args) -> list[dict]:
     return results
 
 
+class _RayTracker:
+    """A Ray actor: one worker's tracker; returns the episodes for the driver to write (the
+    cluster's nodes need not share a file system)."""
+
+    def __init__(self, cfg: CollectConfig):
+        self.tracker = Tracker(cfg)
+
+    def track(self, job) -> list[tuple[Episode, dict]]:
+        _, clip, todo = job
+        out = []
+        for episode_id, noisy, dagger in todo:
+            ep, wall, sim, force = self.tracker.run(clip, episode_id, noisy, dagger)
+            out.append((ep, {"episode_id": episode_id, "wall": wall, "sim": sim, "kept": ep.seconds, "force": force,
+                             "success": ep.success}))  # fmt: skip
+        return out
+
+
 def collect(
     clips: list[MotionClip],
     out_dir: str | Path,
@@ -312,8 +329,12 @@ def collect(
     workers: int = 2,
     progress: bool = True,
     manifest_extra: dict | None = None,
+    executor: str = "local",
+    address: str | None = None,
 ) -> dict:
-    """Collect (or resume) the dataset of ``clips`` into ``out_dir``; returns the run figures."""
+    """Collect (or resume) the dataset of ``clips`` into ``out_dir``; returns the run figures.
+    ``executor="ray"``: on ``workers`` Ray actors (a cluster at ``address`` / RAY_ADDRESS,
+    else a local instance); the driver writes every episode, so the result is the same."""
     out_dir = Path(out_dir)
     (out_dir / "episodes").mkdir(parents=True, exist_ok=True)
     done = done_episodes(out_dir)
@@ -337,7 +358,14 @@ def collect(
             totals["force"] = max(totals["force"], r["force"])
         bar.update(len(res))
 
-    if jobs:
+    if jobs and executor == "ray":
+        from harness.executors import ray_map_actors
+
+        for res in ray_map_actors(_RayTracker, (cfg,), "track", jobs, workers, address):
+            for ep, _ in res:
+                write_episode(out_dir, ep)
+            add([r for _, r in res])
+    elif jobs:
         if workers <= 1:
             _init_worker(cfg)
             for res in map(_track_clip, jobs):

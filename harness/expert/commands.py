@@ -76,6 +76,8 @@ class CollectOptions:
     dagger_max_attempts: int = 4
     dagger_keep_prefix: int = 0
     base: str | None = None
+    executor: str = "local"  # where the episodes are rolled out (harness.executors); the data is the same
+    ray_address: str | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> CollectOptions:
@@ -93,6 +95,7 @@ class CollectOptions:
             max_attempts=args.max_attempts, dagger_checkpoints=tuple(args.dagger_ckpt or ()),
             dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
             dagger_max_attempts=args.dagger_attempts, dagger_keep_prefix=args.dagger_keep_prefix, base=args.base,
+            executor=args.executor, ray_address=args.ray_address,
         )  # fmt: skip
 
 
@@ -197,7 +200,8 @@ def run_collect(opts: CollectOptions) -> dict:
         seed=opts.seed,
     )
     t0 = time.perf_counter()
-    run = collect(clips, out, cfg, workers=opts.workers, progress=opts.progress, manifest_extra=extra)
+    run = collect(clips, out, cfg, workers=opts.workers, progress=opts.progress, manifest_extra=extra,
+                  executor=opts.executor, address=opts.ray_address)  # fmt: skip
     seconds = time.perf_counter() - t0
     data = load_dataset(out)
     summary = summarise(data, run, seconds, opts.workers)
@@ -386,5 +390,11 @@ def add_parser(sub) -> None:
         help="keep a DAgger episode the expert cannot save up to FRAMES frames before its failure "
         "(its rows are DAgger labels too; kept if 32 rows or more remain); default 0: dropped",
     )  # fmt: skip
+    col.add_argument(
+        "--executor", choices=("local", "ray"), default="local",
+        help="local: worker processes here (default); ray: actors on a Ray cluster (--ray-address or RAY_ADDRESS, "
+        "else a local Ray instance); the dataset is the same",
+    )  # fmt: skip
+    col.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to connect to (with --executor ray)")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_main)
