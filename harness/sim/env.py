@@ -62,7 +62,20 @@ class HumanoidEnv:
         fallen_height: root height (m) below which an env is reported fallen.
         max_qvel: |qvel| above which the state counts as exploded (rad/s or m/s).
         max_distance: |root x|, |root y| above which the state counts as exploded (m).
+        backend: "mujoco" (the C library, this class) or "mjwarp" (MuJoCo Warp, ``device``
+            "cuda" or "cpu"; ``harness.sim.warp_env``).
     """
+
+    def __new__(cls, *args, backend: str = "mujoco", device: str | None = None, **kwargs):
+        """``backend="mjwarp"`` gives the same interface on MuJoCo Warp (``harness.sim.warp_env``)."""
+        if backend == "mjwarp":
+            from harness.sim.warp_env import WarpHumanoidEnv
+
+            kwargs.pop("nthread", None)
+            return WarpHumanoidEnv(*args, device=device, **kwargs)
+        if backend != "mujoco":
+            raise ValueError(f"backend {backend!r}: 'mujoco' (the C library) or 'mjwarp' (MuJoCo Warp)")
+        return super().__new__(cls)
 
     def __init__(
         self,
@@ -72,6 +85,8 @@ class HumanoidEnv:
         fallen_height: float = 0.3,
         max_qvel: float = 1e3,
         max_distance: float = 1e3,
+        backend: str = "mujoco",
+        device: str | None = None,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
