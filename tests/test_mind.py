@@ -327,7 +327,7 @@ def test_clip_text_encoder_from_a_local_directory(data, tmp_path):
 def test_bad_method_config_and_checkpoint_are_clear_errors(trained, tmp_path, capsys):
     assert "mind" in available_methods()
     code, err = _exit(["run", "--method", "nope"], capsys)
-    assert code == 2 and "unknown method 'nope'; known: mind" in err
+    assert code == 2 and "unknown method 'nope'; known: closd, mind, pdp, plan_track, uniphys" in err
     code, err = _exit(["train", "--method", "mind", "--config", "nope"], capsys)
     assert code == 2 and "no config 'nope'" in err and "cpu" in err and "paper" in err
     code, err = _exit(["train", "--method", "mind", "--set", "widht=3"], capsys)
