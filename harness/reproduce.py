@@ -358,7 +358,9 @@ def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = No
     while todo or running:
         # ready: to do, and every input made (``pending`` holds what is still to do or running)
         ready = [n for n in names if n in todo and not pending.intersection(by_name[n].inputs)]
-        ready.sort(key=lambda n: -by_name[n].estimate_s)  # the longest first: it bounds the wall time
+        # in pipeline order: MIND's chain (the README's model) is ready first, and a core freed by
+        # a short stage goes to the next training rather than waiting for a long one
+        ready.sort(key=names.index)
         while ready and len(running) < jobs:
             name = ready.pop(0)
             stage = by_name[name]

@@ -45,6 +45,7 @@ class Cell:
     method: str  # a registered method, or "physgt" (the Phys-GT row: no training)
     sets: dict = field(default_factory=dict)
     note: str = ""  # why a cell has no result, when its method is not built yet
+    scale: float = 1.0  # the profile config's training iterations times this (a compute curve)
 
 
 @dataclass(frozen=True)
@@ -75,14 +76,16 @@ def read_sweep(path: str | Path) -> Sweep:
         raise ValueError(f"{path}: unknown key(s) {unknown}")
     cells = []
     for i, c in enumerate(doc.get("cells", []), start=1):
-        bad = sorted(set(c) - {"name", "label", "method", "set", "note"})
+        bad = sorted(set(c) - {"name", "label", "method", "set", "note", "scale"})
         if bad or "name" not in c or "method" not in c:
             raise ValueError(
-                f"{path}, cell {i}: needs name and method (and optional label, set, note); unknown {bad}"
+                f"{path}, cell {i}: needs name and method (and optional label, set, note, scale); unknown {bad}"
             )
-        cells.append(
-            Cell(c["name"], c.get("label", c["name"]), c["method"], dict(c.get("set", {})), c.get("note", ""))
-        )
+        scale = c.get("scale", 1.0)
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or scale <= 0:
+            raise ValueError(f"{path}, cell {c['name']}: scale must be a positive number, got {scale!r}")
+        cells.append(Cell(c["name"], c.get("label", c["name"]), c["method"], dict(c.get("set", {})),
+                          c.get("note", ""), float(scale)))  # fmt: skip
     if not cells:
         raise ValueError(f"{path}: no [[cells]]")
     names = [c.name for c in cells]
@@ -90,9 +93,13 @@ def read_sweep(path: str | Path) -> Sweep:
         raise ValueError(f"{path}: two cells share a name")
     profiles = doc.get("profiles", {})
     for name, prof in profiles.items():
-        bad = sorted(set(prof) - {"config", "set", "run", "seeds"})
+        bad = sorted(set(prof) - {"config", "set", "run", "seeds", "split"})
         if bad:
-            raise ValueError(f"{path}, profile {name}: unknown key(s) {bad}; known: config, set, run, seeds")
+            raise ValueError(
+                f"{path}, profile {name}: unknown key(s) {bad}; known: config, set, run, seeds, split"
+            )
+        if prof.get("split", "test") not in ("test", "val"):
+            raise ValueError(f"{path}, profile {name}: split must be 'test' or 'val', got {prof['split']!r}")
     return Sweep(path, doc.get("name", path.stem), tuple(doc.get("tables", [])), tuple(cells), profiles,
                  doc.get("footer", ""))  # fmt: skip
 
@@ -120,11 +127,35 @@ def resolved_config(cell: Cell, prof: dict, seed: int) -> dict:
     from harness.method_commands import config_path
     from harness.methods import load_method
 
-    cls = load_method(cell.method)
-    # profile overrides are per method: [profiles.P.set.mind], [profiles.P.set.pdp]
-    overrides = {**prof.get("set", {}).get(cell.method, {}), **cell.sets, "seed": seed}
-    cfg = load(cls.config_class, config_path(cell.method, prof.get("config", "cpu")), overrides)
+    method = trained_method(cell.method)
+    cls = load_method(method)
+    cfg = load(cls.config_class, config_path(method, prof.get("config", "cpu")), cell_overrides(cell, prof, seed))
     return asdict(cfg)
+
+
+def cell_overrides(cell: Cell, prof: dict, seed: int) -> dict:
+    """The config fields a cell sets over its profile's config file: the profile's overrides
+    for the method ([profiles.P.set.mind]), the cell's own, the seed, and with ``scale`` the
+    iterations (the resolved ``iters`` times ``scale``, rounded)."""
+    from harness.config import load
+    from harness.method_commands import config_path
+    from harness.methods import load_method
+
+    method = trained_method(cell.method)
+    overrides = {**prof.get("set", {}).get(method, {}), **cell.sets, "seed": seed}
+    if cell.scale != 1.0:
+        cls = load_method(method)
+        base = load(cls.config_class, config_path(method, prof.get("config", "cpu")), overrides)
+        overrides["iters"] = max(1, round(base.iters * cell.scale))
+    return overrides
+
+
+def trained_method(method: str) -> str:
+    """The method whose training a cell's checkpoint comes from: its own, or the one it names
+    as ``checkpoint_method`` (plan_track rolls out the CLoSD planner, trained once for both)."""
+    from harness.methods import load_method
+
+    return getattr(load_method(method), "checkpoint_method", method)
 
 
 def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, seeds: list[int] | None = None,
@@ -145,6 +176,10 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
         raise ValueError(f"{sweep.path}: no cell {', '.join(missing)}")
     jobs: list[Job] = []
     run_args = [str(a) for a in prof.get("run", [])]
+    run_keyed = list(run_args)  # what a run's key holds: the data by its hash, not its path
+    if prof.get("split", "test") == "val":  # the val captions, their Phys-GT the FID reference
+        run_args += ["--split", "val", "--data", str(data)]
+        run_keyed += ["--split", "val", "--data", data_hash]
     for cell in cells:
         if cell.method == "physgt":
             key = _key({"kind": "physgt", "data": data_hash, "evaluator": ev_hash})
@@ -158,13 +193,15 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
                 config = resolved_config(cell, prof, seed)
             except ValueError as err:
                 raise ValueError(f"{sweep.path}, cell {cell.name}: {err}") from None
-            tkey = _key({"kind": "train", "method": cell.method, "config": config, "data": data_hash})
+            method = trained_method(cell.method)
+            tkey = _key({"kind": "train", "method": method, "config": config, "data": data_hash})
             tout = cache / "train" / tkey
-            overrides = {**prof.get("set", {}).get(cell.method, {}), **cell.sets, "seed": seed}
+            overrides = cell_overrides(cell, prof, seed)
             sets = [a for k, v in overrides.items() for a in ("--set", f"{k}={json.dumps(v)}")]
-            jobs.append(Job(cell, seed, "train", tkey, ("train", "--method", cell.method, "--config",
-                            prof.get("config", "cpu"), "--data", str(data), "--out", str(tout), *sets), tout))  # fmt: skip
-            rkey = _key({"kind": "run", "train": tkey, "evaluator": ev_hash, "run": run_args})
+            if all(j.key != tkey for j in jobs):  # one training for every cell that shares it
+                jobs.append(Job(cell, seed, "train", tkey, ("train", "--method", method, "--config",
+                                prof.get("config", "cpu"), "--data", str(data), "--out", str(tout), *sets), tout))  # fmt: skip
+            rkey = _key({"kind": "run", "train": tkey, "evaluator": ev_hash, "run": run_keyed})
             rout = cache / "run" / rkey
             jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
                             "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout))  # fmt: skip
@@ -278,6 +315,10 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
                 ev = json.loads((ev_dir / "summary.json").read_text())
                 summary["metrics"] = ev["phys_gt_test"]
                 summary["evaluator"] = {"dir": str(ev_dir), "data_hash": Evaluator.load(ev_dir).data_hash}
+            if j.kind == "run" and summary.get("split") == "val":
+                # the val reference a ratio needs: Phys-GT's own val R-Precision under this
+                # evaluator (measured when the evaluator chose its epoch)
+                summary["physgt_val"] = json.loads((ev_dir / "summary.json").read_text())["val"]
             write_json_atomic(dest, summary)
             written.append(str(dest))
     return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "ran": len(todo), "summaries": written,

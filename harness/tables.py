@@ -9,7 +9,7 @@ seeds, the mean of the seed means with an interval over seeds, labelled as such;
 compare); the paper's own numbers as a reference block; a footer with the profile,
 replications, seeds and the data and evaluator hashes. A row whose data or evaluator hash
 differs from the table's is refused, and a missing cell prints "—" with the reason. The
-latent figure is a PNG (matplotlib) and a CSV.
+latent figure and MIND's training-compute curve are PNGs (matplotlib) and CSVs.
 """
 
 from __future__ import annotations
@@ -267,6 +267,80 @@ def latent_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]
     return [png, csv_path]
 
 
+def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
+    """The training-compute curve: val top-3 as a fraction of Phys-GT's val top-3, and the fall
+    rate, against the training samples seen (iterations x batch), one line per width; PNG and
+    CSV with FID and root speed beside them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from harness.sweep import resolved_config
+
+    prof = sweep.profile(profile)
+    rows = load_rows(sweep, profile, cells_dir, ("top3", "fid", "root_speed_m_s"))
+    _check_hashes(rows)
+    points = []
+    for r in rows:
+        cell = next(c for c in sweep.cells if c.name == r.cell)
+        cfg = resolved_config(cell, prof, 0)
+        files = sorted((cells_dir / profile / sweep.name).glob(f"{cell.name}_seed*.json"))
+        summaries = [json.loads(f.read_text()) for f in files]
+        falls = [(s["fall_rate"], s["rollouts"]) for s in summaries if "fall_rate" in s]
+        fall = ci = ratio = None
+        if falls:  # pooled over seeds: a proportion's normal interval
+            n = sum(k for _, k in falls)
+            fall = sum(p * k for p, k in falls) / n
+            ci = 1.96 * float(np.sqrt(fall * (1 - fall) / n))
+        refs = [s["physgt_val"]["top3"] for s in summaries if "physgt_val" in s]
+        if r.values.get("top3") and refs:
+            ratio = r.values["top3"][0] / float(np.mean(refs))
+        points.append({"cell": cell.name, "label": cell.label, "width": cfg.get("width"), "iters": cfg["iters"],
+                       "batch": cfg["batch"], "samples": cfg["iters"] * cfg["batch"], "top3": r.values.get("top3"),
+                       "top3_ratio": ratio, "physgt_val_top3": float(np.mean(refs)) if refs else None,
+                       "fid": r.values.get("fid"), "fall_rate": fall, "fall_rate_ci": ci,
+                       "root_speed": r.values.get("root_speed_m_s"), "seeds": r.seeds, "note": r.note})  # fmt: skip
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["cell", "width", "iters", "batch", "samples", "top3", "top3_ci", "physgt_val_top3", "top3_ratio",
+                "fid", "fid_ci", "fall_rate", "fall_rate_ci", "root_speed_m_s", "root_speed_ci", "seeds", "note"])  # fmt: skip
+    for p in points:
+        w.writerow([p["cell"], p["width"], p["iters"], p["batch"], p["samples"], *(p["top3"] or ("", "")),
+                    p["physgt_val_top3"] if p["physgt_val_top3"] is not None else "",
+                    "" if p["top3_ratio"] is None else p["top3_ratio"], *(p["fid"] or ("", "")),
+                    "" if p["fall_rate"] is None else p["fall_rate"], "" if p["fall_rate_ci"] is None else p["fall_rate_ci"],
+                    *(p["root_speed"] or ("", "")), p["seeds"], p["note"]])  # fmt: skip
+    fig, (ax_t, ax_f) = plt.subplots(1, 2, figsize=(9, 3.4))
+    for i, width in enumerate(sorted({p["width"] for p in points}, key=str)):
+        sel = sorted((p for p in points if p["width"] == width and p["top3_ratio"] is not None),
+                     key=lambda p: p["samples"])  # fmt: skip
+        if not sel:
+            continue
+        xs = [p["samples"] for p in sel]
+        ref = [p["physgt_val_top3"] for p in sel]
+        ax_t.errorbar(xs, [p["top3_ratio"] for p in sel], yerr=[p["top3"][1] / r for p, r in zip(sel, ref, strict=True)],
+                      marker="os^"[i % 3], label=f"width {width}")  # fmt: skip
+        ax_f.errorbar(xs, [p["fall_rate"] for p in sel], yerr=[p["fall_rate_ci"] for p in sel], marker="os^"[i % 3],
+                      label=f"width {width}")  # fmt: skip
+    for ax, name in ((ax_t, "val top-3 / Phys-GT's"), (ax_f, "val fall rate")):
+        ax.set_xscale("log")
+        ax.set_xlabel("training samples (iterations x batch)")
+        ax.set_ylabel(name)
+        ax.set_title(name)
+        ax.legend()
+    fig.tight_layout()
+    png, csv_path = out / f"{sweep.name}.png", out / f"{sweep.name}.csv"
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    write_text_atomic(csv_path, buf.getvalue())
+    return [png, csv_path]
+
+
+FIGURES = {"latent": latent_figure, "scale": scale_figure}
+
+
 def make_tables(files: list[str], profile: str = "cpu", cells: str = "results/tables", out: str | None = None,
                 formats: tuple[str, ...] = ("md", "tex", "csv")) -> list[Path]:  # fmt: skip
     from harness.sweep import read_sweep
@@ -277,11 +351,11 @@ def make_tables(files: list[str], profile: str = "cpu", cells: str = "results/ta
     for f in files:
         sweep = read_sweep(f)
         for layout in sweep.tables:
-            if layout == "latent":
-                written += latent_figure(sweep, profile, cells_dir, out_dir)
+            if layout in FIGURES:
+                written += FIGURES[layout](sweep, profile, cells_dir, out_dir)
                 continue
             if layout not in LAYOUTS:
-                raise ValueError(f"{f}: unknown table {layout!r}; known: {', '.join([*LAYOUTS, 'latent'])}")
+                raise ValueError(f"{f}: unknown table {layout!r}; known: {', '.join([*LAYOUTS, *FIGURES])}")
             rendered = render(sweep, layout, profile, cells_dir)
             for fmt in formats:
                 path = out_dir / f"{layout}.{fmt}"

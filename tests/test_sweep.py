@@ -47,22 +47,40 @@ def test_every_cell_config_is_validated_before_anything_runs(ready, tmp_path):
 
 def test_smoke_sweeps_then_tables(ready, capsys):
     root = ready
-    for name in ("mind_ablation", "mind_latent", "comparison"):
+    # the comparison with one more row whose method is not registered: its note is printed
+    comparison = root / "comparison.toml"
+    comparison.write_text(open(f"{SWEEPS}/comparison.toml").read().replace(
+        "[profiles.smoke]",
+        '[[cells]]\nname = "kimodo"\nlabel = "Kimodo++"\nmethod = "kimodo"\nnote = "not built yet"\n\n[profiles.smoke]',
+    ))  # fmt: skip
+    for name in ("mind_ablation", "mind_latent", "mind_scale"):
         assert main(["sweep", f"{SWEEPS}/{name}.toml", *_args(root)]) == 0
+    assert main(["sweep", str(comparison), *_args(root)]) == 0
     trained = list((root / "cache" / "train").iterdir())
-    # 6 ablation rows + 4 latent points (L32_D4 is R6) + PDP + MIND (R6 again): 11 trainings
-    assert len(trained) == 11
+    # 6 ablation rows + 4 latent points (L32_D4 is R6) + 3 compute points (x1 is R6) + PDP +
+    # UniPhys + CLoSD (plan_track rolls out the same planner) + MIND (R6 again): 16 trainings
+    assert len(trained) == 16
+    scaled = json.loads((root / "tables" / "smoke" / "mind_scale" / "x3_seed0.json").read_text())
+    assert scaled["split"] == "val" and 0 < scaled["physgt_val"]["top3"] <= 1
+    for cell in ("closd", "plan_track", "uniphys"):
+        assert (root / "tables" / "smoke" / "comparison" / f"{cell}_seed0.json").exists()
     capsys.readouterr()
     assert main(["sweep", f"{SWEEPS}/mind_ablation.toml", *_args(root)]) == 0
     out = capsys.readouterr().out
     assert out.count(": cached") == 12 and ": to do" not in out
-    files = [f"{SWEEPS}/{n}.toml" for n in ("mind_ablation", "mind_latent", "comparison")]
+    files = [f"{SWEEPS}/{n}.toml" for n in ("mind_ablation", "mind_latent", "mind_scale")] + [str(comparison)]
     assert main(["tables", *files, "--profile", "smoke", "--cells", str(root / "tables")]) == 0
     made = root / "tables" / "smoke"
     for layout in ("ablation", "physics_ablation", "comparison", "physics_comparison"):
         for fmt in ("md", "tex", "csv"):
             assert (made / f"{layout}.{fmt}").stat().st_size > 0
     assert (made / "mind_latent.png").stat().st_size > 1000 and (made / "mind_latent.csv").exists()
+    import pandas as pd
+
+    curve = pd.read_csv(made / "mind_scale.csv").set_index("cell")
+    assert (made / "mind_scale.png").stat().st_size > 1000
+    assert list(curve["iters"]) == [4, 12, 40, 40] and list(curve["width"]) == [16, 16, 16, 256]
+    assert curve["top3_ratio"].notna().all() and curve["fall_rate"].between(0, 1).all()
     comparison = (made / "comparison.md").read_text()
     assert "— (not built yet)" in comparison and "Top-3 / Phys-GT" in comparison and "**" in comparison
     assert "The paper's numbers" in comparison and "0.7299±0.0042" in comparison
