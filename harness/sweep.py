@@ -129,7 +129,9 @@ def resolved_config(cell: Cell, prof: dict, seed: int) -> dict:
 
     method = trained_method(cell.method)
     cls = load_method(method)
-    cfg = load(cls.config_class, config_path(method, prof.get("config", "cpu")), cell_overrides(cell, prof, seed))
+    cfg = load(
+        cls.config_class, config_path(method, prof.get("config", "cpu")), cell_overrides(cell, prof, seed)
+    )
     return asdict(cfg)
 
 
