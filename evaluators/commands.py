@@ -7,7 +7,7 @@ import time
 import warnings
 from pathlib import Path
 
-from harness.cli_args import parse_sets, positive_int, print_json, torch_threads
+from harness.cli_args import add_device_argument, parse_sets, positive_int, print_json, torch_threads
 from harness.io import write_json_atomic, write_text_atomic
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "evaluator.toml"
@@ -23,11 +23,13 @@ def evaluator_config(path: str | Path | None, overrides: dict):
 
 
 def run_train_evaluator(
-    data_dir, out, config=None, overrides=None, reps=20, restart=False, progress=True
+    data_dir, out, config=None, overrides=None, reps=20, restart=False, progress=True, device: str = "cpu"
 ) -> dict:
+    """Train (or resume) the evaluator of ``data_dir`` into ``out``; ``device``: harness.device."""
     from dataclasses import asdict
 
     from evaluators.training import train_evaluator
+    from harness import device as devices
     from harness.data.episodes import load_dataset
     from harness.provenance import provenance
 
@@ -35,10 +37,12 @@ def run_train_evaluator(
         raise ValueError(f"--reps must be >= 1, got {reps}")
     cfg = evaluator_config(config, overrides or {})
     data = load_dataset(data_dir)
-    prov = provenance(
-        {"evaluator": asdict(cfg), "data": str(data_dir), "reps": reps}, data.data_hash, cfg.seed
-    )
-    return train_evaluator(data, out, cfg, reps=reps, progress=progress, restart=restart, provenance=prov)
+    recorded = {"evaluator": asdict(cfg), "data": str(data_dir), "reps": reps}
+    if device != "cpu":  # recorded where it is not the default
+        recorded["device"] = device
+    prov = provenance(recorded, data.data_hash, cfg.seed)
+    with devices.on(devices.resolve(device)):
+        return train_evaluator(data, out, cfg, reps=reps, progress=progress, restart=restart, provenance=prov)
 
 
 def run_eval(rollouts, evaluator=None, out=None, seed: int = 0, progress: bool = True,
@@ -115,7 +119,14 @@ def run_physgt_eval(data_dir, split: str = "test", out=None, progress: bool = Tr
 def _train_main(args: argparse.Namespace) -> int:
     torch_threads()
     summary = run_train_evaluator(
-        args.data, args.out, args.config, parse_sets(args.set), args.reps, args.restart, not args.quiet
+        args.data,
+        args.out,
+        args.config,
+        parse_sets(args.set),
+        args.reps,
+        args.restart,
+        not args.quiet,
+        args.device,
     )
     keys = ("data_hash", "episodes", "selected_epoch", "phys_gt_test", "random_pairing_top1", "train_seconds")
     print_json(summary, keys)
@@ -157,6 +168,7 @@ def add_parsers(sub) -> None:
     tev.add_argument(
         "--restart", action="store_true", help="ignore an interrupted run in DIR3 and start over"
     )
+    add_device_argument(tev)
     tev.add_argument("--quiet", action="store_true", help="no progress bar")
     tev.set_defaults(func=_train_main)
 

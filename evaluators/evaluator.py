@@ -22,6 +22,7 @@ import torch
 
 from evaluators.contrastive import ContrastiveEvaluator, EvaluatorConfig
 from harness.data.windows import resample
+from harness.device import here
 from harness.io import torch_load_safe
 from harness.sim.state import STATE_DIM
 from harness.text import TextBackbone, load_backbone
@@ -154,8 +155,8 @@ class Evaluator:
         out = np.zeros((len(states), self.cfg.latent))
         for i in range(0, len(states), batch):
             idx = order[i : i + batch]
-            x, m = pad_batch([states[j] for j in idx], self.cfg.max_frames)
-            out[idx] = self.model.motion(x, m).double().numpy()
+            x, m = here(pad_batch([states[j] for j in idx], self.cfg.max_frames))
+            out[idx] = self.model.motion(x, m).double().cpu().numpy()
         return out
 
     @torch.inference_mode()
@@ -163,8 +164,8 @@ class Evaluator:
         """Cached backbone token features (N, L, 384), mask (N, L) -> (N, latent) unit vectors."""
         out = []
         for i in range(0, len(tokens), batch):
-            t = torch.from_numpy(np.asarray(tokens[i : i + batch], np.float32))
-            out.append(self.model.text(t, torch.from_numpy(mask[i : i + batch])).double().numpy())
+            t = here(torch.from_numpy(np.asarray(tokens[i : i + batch], np.float32)))
+            out.append(self.model.text(t, here(torch.from_numpy(mask[i : i + batch]))).double().cpu().numpy())
         return np.concatenate(out) if out else np.zeros((0, self.cfg.latent))
 
     def embed_texts(self, captions: Sequence[str]) -> np.ndarray:

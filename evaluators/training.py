@@ -22,6 +22,7 @@ from evaluators.contrastive import ContrastiveEvaluator, EvaluatorConfig, info_n
 from evaluators.evaluator import CHECKPOINT, LAST, REFERENCE, SUMMARY, TEST_ITEMS, Evaluator, pad_batch
 from evaluators.protocol import random_pairing_top1, t2m_table
 from harness.data.episodes import PhysDataset
+from harness.device import here
 from harness.io import atomic_path, torch_load_safe, write_json_atomic
 from harness.text import load_backbone
 
@@ -99,7 +100,7 @@ def train_evaluator(
     caption_index = {c: i for i, c in enumerate(all_caps)}
     backbone = load_backbone("minilm")
     tokens, mask = backbone.token_table(all_caps)
-    sent = torch.from_numpy(backbone.sentences(all_caps))
+    sent = here(torch.from_numpy(backbone.sentences(all_caps)))
 
     model = ContrastiveEvaluator(cfg)
     ev = Evaluator(model, mean, std, data.data_hash)
@@ -149,11 +150,11 @@ def train_evaluator(
         for b in range(steps_per_epoch):
             idx = order[b * cfg.batch : (b + 1) * cfg.batch]
             cap = np.array([train.captions[i][rng.integers(len(train.captions[i]))] for i in idx])
-            x, m = pad_batch([_crop(train.states[i], rng, cfg.crop_min) for i in idx], cfg.max_frames)
-            tok = torch.from_numpy(tokens[cap].astype(np.float32))
-            tmask = torch.from_numpy(mask[cap])
+            x, m = here(pad_batch([_crop(train.states[i], rng, cfg.crop_min) for i in idx], cfg.max_frames))
+            tok = here(torch.from_numpy(tokens[cap].astype(np.float32)))
+            tmask = here(torch.from_numpy(mask[cap]))
             s = sent[cap]
-            clip = torch.from_numpy(train.clip_ids[idx])
+            clip = here(torch.from_numpy(train.clip_ids[idx]))
             no_neg = (s @ s.T > cfg.dup_threshold) | (clip[:, None] == clip[None, :])
             for g in opt.param_groups:
                 g["lr"] = _lr(epoch * steps_per_epoch + b, total, cfg)

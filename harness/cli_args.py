@@ -59,3 +59,11 @@ def print_json(summary: dict, keys: tuple[str, ...] | None = None) -> None:
     """A summary on stdout, without its provenance block (or only ``keys``)."""
     view = {k: summary[k] for k in keys if k in summary} if keys else summary
     print(json.dumps({k: v for k, v in view.items() if k != "provenance"}, indent=2))
+
+
+def add_device_argument(parser) -> None:
+    """``--device`` (harness.device): where the command's tensors live."""
+    parser.add_argument(
+        "--device", default="cpu", metavar="DEV",
+        help="cpu (default) | cuda | cuda:N | auto (CUDA when torch sees a GPU); CPU results are unchanged by it",
+    )  # fmt: skip

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.cli_args import positive_int, print_json, torch_threads
+from harness.cli_args import add_device_argument, positive_int, print_json, torch_threads
 from harness.io import write_json_atomic
 
 FPS = 30.0
@@ -126,6 +126,7 @@ class GenerateOptions:
     out: str = "runs/generate"
     sampling: dict = field(default_factory=dict)
     progress: bool = True
+    device: str = "cpu"  # harness.device: cpu | cuda | cuda:N | auto
 
 
 def _segments(roll, frames: int) -> list[tuple[int, int, str]]:
@@ -135,6 +136,13 @@ def _segments(roll, frames: int) -> list[tuple[int, int, str]]:
 
 
 def run_generate(opts: GenerateOptions) -> dict:
+    from harness import device
+
+    with device.on(device.resolve(opts.device)):
+        return _run_generate(opts)
+
+
+def _run_generate(opts: GenerateOptions) -> dict:
     from evaluators.evaluator import Evaluator
     from evaluators.judge import Judge
     from harness.method_commands import check_sampling, default_checkpoint, default_evaluator
@@ -243,7 +251,7 @@ def _main(args: argparse.Namespace) -> int:
         if getattr(args, o.name) is not None
     }
     opts = GenerateOptions(tuple(prompts), args.method, args.ckpt, args.evaluator, args.no_evaluator, args.reps,
-                           args.seed, args.batch, args.out, sampling, not args.quiet)  # fmt: skip
+                           args.seed, args.batch, args.out, sampling, not args.quiet, args.device)  # fmt: skip
     summary = run_generate(opts)
     if not summary["judged"]:
         print("no evaluator: rolled out without judgement (train one with `harness train-evaluator`)")
@@ -253,6 +261,7 @@ def _main(args: argparse.Namespace) -> int:
 
 def add_parser(sub, argv: list[str] | None = None) -> None:
     from harness.method_commands import _method_from_argv, _method_options
+    from harness.methods import method_help
 
     p = sub.add_parser(
         "generate",
@@ -264,7 +273,7 @@ def add_parser(sub, argv: list[str] | None = None) -> None:
         "segment, falls and, with an evaluator, the rank of its caption among the test captions and the "
         "nearest Phys-GT families of its motion. --interactive: a live session, one caption typed at a time.",
     )  # fmt: skip
-    p.add_argument("--method", default="mind", help="method name (default mind)")
+    p.add_argument("--method", default="mind", help=method_help())
     p.add_argument(
         "--ckpt", metavar="PATH", help="checkpoint (default runs/<method>/cpu, else the shipped one)"
     )
@@ -292,6 +301,7 @@ def add_parser(sub, argv: list[str] | None = None) -> None:
     p.add_argument(
         "--no-viewer", action="store_true", help="--interactive: serve the stream, do not spawn a viewer"
     )
+    add_device_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     method = _method_from_argv(argv)
     options = p.add_argument_group(f"sampling options of method {method}")

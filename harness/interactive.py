@@ -51,6 +51,13 @@ def _stream(out: Path, port: int, viewer: bool):
 
 
 def run_interactive(args: argparse.Namespace) -> int:
+    from harness import device
+
+    with device.on(device.resolve(args.device)):
+        return _run_interactive(args)
+
+
+def _run_interactive(args: argparse.Namespace) -> int:
     import rerun as rr
     import torch
 

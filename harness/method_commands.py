@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.cli_args import (
+    add_device_argument,
     non_negative_int,
     parse_sets,
     positive_int,
@@ -69,11 +70,13 @@ class TrainOptions:
     sets: dict = field(default_factory=dict)
     progress: bool = True
     stop_after: int | None = None
+    device: str = "cpu"  # harness.device: cpu | cuda | cuda:N | auto
+    amp: bool = False  # bfloat16 autocast of the forward passes (CUDA only)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> TrainOptions:
         return cls(args.method, args.config, args.data, args.out, parse_sets(args.set), not args.quiet,
-                   args.stop_after)  # fmt: skip
+                   args.stop_after, args.device, args.amp)  # fmt: skip
 
     @property
     def out_dir(self) -> Path:
@@ -81,6 +84,13 @@ class TrainOptions:
 
 
 def run_train(opts: TrainOptions) -> dict:
+    from harness import device
+
+    with device.on(device.resolve(opts.device), opts.amp):
+        return _run_train(opts)
+
+
+def _run_train(opts: TrainOptions) -> dict:
     from harness.config import load
     from harness.data.episodes import load_dataset
     from harness.methods import load_method
@@ -91,8 +101,15 @@ def run_train(opts: TrainOptions) -> dict:
     cfg = load(cls.config_class, path, opts.sets)
     data = load_dataset(opts.data)
     out_dir = opts.out_dir
-    prov = provenance({"method": opts.method, "config_file": str(path), "config": asdict(cfg), "data": str(opts.data)},
-                      data.data_hash, getattr(cfg, "seed", None))  # fmt: skip
+    recorded = {
+        "method": opts.method,
+        "config_file": str(path),
+        "config": asdict(cfg),
+        "data": str(opts.data),
+    }
+    if opts.device != "cpu" or opts.amp:  # recorded where it is not the default
+        recorded.update(device=opts.device, amp=opts.amp)
+    prov = provenance(recorded, data.data_hash, getattr(cfg, "seed", None))
     t0 = time.perf_counter()
     ckpt = cls.train(data, cfg, out_dir, progress=opts.progress, provenance=prov, stop_after=opts.stop_after)
     summary = {
@@ -171,6 +188,7 @@ class RunOptions:
     data: str = "runs/physgt"
     rrd_rollouts: int = 16
     progress: bool = True
+    device: str = "cpu"  # harness.device: cpu | cuda | cuda:N | auto
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunOptions:
@@ -179,7 +197,7 @@ class RunOptions:
             method=args.method, ckpt=args.ckpt, out=args.out, protocol=args.protocol, reps=args.reps,
             evaluator=args.evaluator, sampling={k: v for k, v in given.items() if v is not None}, batch=args.batch,
             seed=args.seed, max_items=args.max_items, mm_texts=args.mm_texts, mm_gens=args.mm_gens,
-            split=args.split, data=args.data, progress=not args.quiet,
+            split=args.split, data=args.data, progress=not args.quiet, device=args.device,
         )  # fmt: skip
 
     @property
@@ -226,7 +244,15 @@ def _method_options(method: str) -> tuple:
 def run_method(opts: RunOptions) -> dict:
     """Roll out the test captions (or, with ``split="val"``, the validation captions of
     ``data``) from the neutral pose, save the rollouts, evaluate them, and write
-    OUT/summary.json, OUT/metrics.md and OUT/rollouts.rrd."""
+    OUT/summary.json, OUT/metrics.md and OUT/rollouts.rrd; the policy and the evaluator on
+    ``opts.device``."""
+    from harness import device
+
+    with device.on(device.resolve(opts.device)):
+        return _run_method(opts)
+
+
+def _run_method(opts: RunOptions) -> dict:
     from evaluators.commands import run_eval
     from evaluators.evaluator import Evaluator
     from harness.methods import load_method
@@ -245,16 +271,7 @@ def run_method(opts: RunOptions) -> dict:
     t0 = time.perf_counter()
     method = opts.method
     cls = load_method(method)
-    declared = {o.name: o for o in cls.sampling_options}
-    unknown = sorted(set(opts.sampling) - set(declared))
-    if unknown:
-        raise ValueError(
-            f"method {method} has no {', '.join(unknown)} setting; its own: {', '.join(declared) or 'none'}"
-        )
-    for name, value in opts.sampling.items():
-        o = declared[name]
-        if o.minimum is not None and value < o.minimum:
-            raise ValueError(f"{o.flag} {value}: must be >= {o.minimum:g}")
+    check_sampling(cls, opts.sampling)
     ckpt_path = Path(opts.ckpt) if opts.ckpt else default_checkpoint(method)
     if ckpt_path is None:
         raise ValueError(
@@ -277,6 +294,8 @@ def run_method(opts: RunOptions) -> dict:
         )
         items = [items[i] for i in keep]
     recorded = {k: v for k, v in asdict(opts).items() if k not in ("progress", "rrd_rollouts")}
+    if opts.device == "cpu":  # recorded where it is not the default
+        recorded.pop("device")
     recorded.update(checkpoint=str(ckpt_path), evaluator=str(ev_dir), protocol=protocol.to_dict(),
                     data=opts.data if opts.split == "val" else None)  # fmt: skip
     prov = provenance(recorded, policy.checkpoint.get("data_hash"), opts.seed)
@@ -353,6 +372,8 @@ def _method_from_argv(argv: list[str] | None) -> str:
 
 
 def add_parsers(sub, argv: list[str] | None = None) -> None:
+    from harness.methods import method_help
+
     tr = sub.add_parser(
         "train",
         help="train a method (behaviour cloning on the Phys-GT dataset)",
@@ -360,7 +381,7 @@ def add_parsers(sub, argv: list[str] | None = None) -> None:
         "configs/<method>/<name>.toml (or a TOML path) and --set overrides. Checkpoints go to OUT "
         "(default runs/<method>/<config>); an interrupted run resumes from OUT/last.pt.",
     )
-    tr.add_argument("--method", default="mind", help="method name (default mind)")
+    tr.add_argument("--method", default="mind", help=method_help())
     tr.add_argument("--config", default="cpu", help="cpu | paper | FILE.toml (default cpu)")
     tr.add_argument("--data", default="runs/physgt", metavar="DIR", help="dataset (default runs/physgt)")
     tr.add_argument("--out", metavar="DIR", help="checkpoint directory (default runs/<method>/<config>)")
@@ -369,6 +390,8 @@ def add_parsers(sub, argv: list[str] | None = None) -> None:
         "--stop-after", type=positive_int, metavar="N",
         help="stop at joint iteration N with a resume point (preemptible jobs); rerun to continue",
     )  # fmt: skip
+    add_device_argument(tr)
+    tr.add_argument("--amp", action="store_true", help="mixed precision (bfloat16 forward passes; CUDA only)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=_train_main)
 
@@ -383,7 +406,7 @@ def add_parsers(sub, argv: list[str] | None = None) -> None:
         "and runs/evaluator, else the small checkpoints shipped in checkpoints/. Protocols: "
         + "; ".join(f"{p.name}: {p.description}" for p in PROTOCOLS.values()) + ".",
     )  # fmt: skip
-    run.add_argument("--method", default="mind", help="method name (default mind)")
+    run.add_argument("--method", default="mind", help=method_help())
     run.add_argument("--ckpt", metavar="PATH", help="checkpoint (model.pt or its directory)")
     run.add_argument("--evaluator", metavar="DIR3", help="trained evaluator directory")
     run.add_argument("--out", metavar="DIR", help="output directory (default runs/run/<method>)")
@@ -415,6 +438,7 @@ def add_parsers(sub, argv: list[str] | None = None) -> None:
     run.add_argument(
         "--mm-gens", type=positive_int, metavar="N", help="generations per MModality text (default 30)"
     )
+    add_device_argument(run)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     method = _method_from_argv(argv)
     options = run.add_argument_group(

@@ -105,6 +105,11 @@ def available_methods() -> dict[str, str]:
     return found
 
 
+def method_help() -> str:
+    """``--method`` help: the registered names."""
+    return f"one of: {', '.join(sorted(available_methods()))} (default mind)"
+
+
 def load_method(name: str) -> type[Method]:
     import importlib
 

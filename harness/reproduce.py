@@ -145,6 +145,8 @@ def _run_config(argv: list[str]) -> dict:
     fields = {
         k: v for k, v in asdict(opts).items() if k not in ("progress", "out", "ckpt", "evaluator", "data")
     }
+    if fields.get("device") == "cpu":  # the stages run on the CPU: keys as before devices existed
+        fields.pop("device")
     return {"options": fields, "protocol": opts.resolved_protocol().to_dict()}
 
 

@@ -62,7 +62,12 @@ class TextBackbone:
     @torch.inference_mode()
     def tokens(self, captions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
         """Captions -> token features (B, L, 384) float32 and mask (B, L) bool (True: a real
-        token). Captions longer than ``max_tokens`` word pieces are truncated with a warning."""
+        token). Captions longer than ``max_tokens`` word pieces are truncated with a warning.
+        The backbone runs on its own device whatever torch's default (``harness.device``)."""
+        with torch.device(self.device):
+            return self._tokens(captions)
+
+    def _tokens(self, captions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
         captions = check_captions(captions)
         full = self.tokenizer(captions, add_special_tokens=True)["input_ids"]
         long = [i for i, ids in enumerate(full) if len(ids) > self.max_tokens]
@@ -151,8 +156,9 @@ class ClipText(TextBackbone):
 def load_backbone(spec: str = "minilm", device: str = "cpu") -> TextBackbone:
     """``"minilm"`` or ``"clip:DIR"``; loaded once per process (the backbones are frozen and
     only run in inference mode, so the evaluator and a method share one copy)."""
-    if spec == "minilm":
-        return MiniLM(device)
-    if spec.startswith("clip:"):
-        return ClipText(spec[5:], device)
+    with torch.device(device):  # built on its device, not on a default set by harness.device
+        if spec == "minilm":
+            return MiniLM(device)
+        if spec.startswith("clip:"):
+            return ClipText(spec[5:], device)
     raise ValueError(f"text encoder {spec!r}: expected 'minilm' or 'clip:DIR'")

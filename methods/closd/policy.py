@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from harness.device import generator, here
 from harness.expert.base import load_expert
 from harness.expert.reference import Reference
 from harness.motion.clip import MotionClip
@@ -56,7 +57,7 @@ class ClosdPolicy:
 
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)
-        self.gen = torch.Generator().manual_seed(int(seed))
+        self.gen = generator(seed)
         self.tok = self.tokens.batch(list(texts))
         self.experts = [load_expert(self.expert_name, self.model, self.expert_config) for _ in range(self._b)]
         self.sim: list[np.ndarray] = []  # simulated qpos of the episode, one (B, 76) per frame
@@ -68,7 +69,7 @@ class ClosdPolicy:
         self.tok = self.tokens.batch(list(texts))  # the next plan answers the new captions
 
     def _norm(self, f: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(((f - self.mean) / self.std).astype(np.float32))
+        return here(torch.from_numpy(((f - self.mean) / self.std).astype(np.float32)))
 
     @torch.inference_mode()
     def _plan(self, source: np.ndarray) -> np.ndarray:
@@ -89,7 +90,7 @@ class ClosdPolicy:
             return self.planner(x, k, rep(pre), rep(tokens), rep(mask), on)
 
         shape = (self._b, cfg.horizon_frames, pre.shape[-1])
-        x = self.diffusion.ddpm_sample(denoise, shape, self.guidance, self.gen).numpy()
+        x = self.diffusion.ddpm_sample(denoise, shape, self.guidance, self.gen).cpu().numpy()
         plan = to_qpos(x * self.std + self.mean, xy, yaw)
         return np.stack([upsample(plan[i], s, prefix[i, -1]) for i in range(self._b)])
 

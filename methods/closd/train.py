@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
+from harness.device import autocast, here
 from harness.text import load_backbone
 from methods.closd.config import ClosdConfig
 from methods.closd.frames import anchor_of, to_frames
@@ -96,7 +97,7 @@ class Trainer:
         self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
 
     def norm(self, f: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(((f - self.mean) / self.std).astype(np.float32))
+        return here(torch.from_numpy(((f - self.mean) / self.std).astype(np.float32)))
 
     def trained_modules(self) -> list:
         """The modules whose gradients a distributed run averages."""
@@ -126,9 +127,10 @@ class Trainer:
         for g in self.opt.param_groups:
             g["lr"] = cosine_warmup(it, cfg.warmup, cfg.iters, cfg.lr)
         self.model.train()
-        pred = self.model(x_k, k, prefix, tokens, tmask, text_on)
-        w = torch.from_numpy(mask).float()
-        loss = (((pred - x0) ** 2).mean(-1) * w).sum() / w.sum().clamp_min(1.0)
+        with autocast():
+            pred = self.model(x_k, k, prefix, tokens, tmask, text_on)
+        w = here(torch.from_numpy(mask)).float()
+        loss = (((pred.float() - x0) ** 2).mean(-1) * w).sum() / w.sum().clamp_min(1.0)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)

@@ -4,7 +4,8 @@ LOCAL_RANK, MASTER_ADDR, MASTER_PORT) it detects. Every process builds the same 
 the same seed, draws its own batches, and averages each parameter's gradient over the
 processes as soon as it is accumulated (so clipping and the optimiser see the average); only
 rank 0 writes checkpoints, logs and progress. ``batch`` in a config is per process, so N
-processes train with an effective batch of N x batch. Backend: gloo on CPU, nccl on CUDA."""
+processes train with an effective batch of N x batch. Backend: gloo on CPU, nccl on CUDA (``--device cuda``: each
+process takes the GPU of its LOCAL_RANK)."""
 
 from __future__ import annotations
 
@@ -24,7 +25,9 @@ def init() -> tuple[int, int]:
     """Join the process group once (a no-op outside ``torchrun``); returns (rank, world)."""
     rank, n = world()
     if n > 1 and not dist.is_initialized():
-        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+        from harness.device import current
+
+        dist.init_process_group("nccl" if current().type == "cuda" else "gloo")
     return rank, n
 
 

@@ -46,11 +46,11 @@ class MinMax:
         return cls(d["low"], d["high"])
 
     def __call__(self, x):
-        if isinstance(x, torch.Tensor):
-            return x * self._t[0] + self._t[1]
+        if isinstance(x, torch.Tensor):  # .to: a no-op on the CPU
+            return x * self._t[0].to(x.device) + self._t[1].to(x.device)
         return (np.asarray(x, np.float64) * self.scale + self.offset).astype(np.float32)
 
     def inverse(self, y):
         if isinstance(y, torch.Tensor):
-            return (y - self._t[1]) / self._t[0]
+            return (y - self._t[1].to(y.device)) / self._t[0].to(y.device)
         return (np.asarray(y, np.float64) - self.offset) / self.scale

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from harness.device import here
 from harness.text import TextBackbone, check_captions
 
 
@@ -39,7 +40,7 @@ class TokenCache:
         for i, (t, m) in enumerate(rows):
             out[i, : len(t)] = t
             mask[i, : len(m)] = m
-        return torch.from_numpy(out), torch.from_numpy(mask)
+        return here(torch.from_numpy(out)), here(torch.from_numpy(mask))
 
 
 class TextAdapter(nn.Module):

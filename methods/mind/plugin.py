@@ -48,6 +48,7 @@ class MIND:
              action_guidance: float | None = None, execute: int | None = None,
              temperature: float | None = None, overlap: int | None = None):  # fmt: skip
         from harness.data.windows import Normalizer
+        from harness.device import here
         from harness.text import load_backbone
         from methods.common.text import TokenCache
         from methods.mind.actions import ActionCodec
@@ -66,7 +67,7 @@ class MIND:
             vae.eval()
         norm = Normalizer.from_stats(ckpt["stats"])
         policy = MINDPolicy(
-            cfg, model, vae, norm, ckpt["latent_mean"], ckpt["latent_std"],
+            cfg, model, vae, norm, here(ckpt["latent_mean"]), here(ckpt["latent_std"]),
             TokenCache(load_backbone(cfg.text_encoder)), guidance, sample_steps, action_guidance,
             ActionCodec(cfg.action_space, norm, ckpt["stats"], ckpt.get("action_delta")), execute,
             temperature, overlap,

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from harness.data.windows import Normalizer
+from harness.device import generator, here
 from methods.common.text import TokenCache
 from methods.mind.actions import ActionCodec
 from methods.mind.config import MINDConfig
@@ -106,7 +107,7 @@ class MINDPolicy:
         self._b = len(texts)
         self._tail = None
         self.frame = np.zeros(self._b, np.int64)
-        self.gen = torch.Generator().manual_seed(int(seed))
+        self.gen = generator(seed)
         self._encode(texts)
         self.hip_c = self.hip_u = None
         if self.model.hip is not None:
@@ -120,7 +121,7 @@ class MINDPolicy:
     def _hip_plan(self, rows: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """HIP's whole-episode plan (hidden states with and without text) for the episodes
         ``rows`` (B,) bool, from their current text."""
-        idx = torch.from_numpy(np.flatnonzero(rows))
+        idx = here(torch.from_numpy(np.flatnonzero(rows)))
         b, full = len(idx), self._b
         text_c, text_u = self.text_c, self.text_u
         if b < full:
@@ -169,16 +170,16 @@ class MINDPolicy:
         self._encode(list(texts))
         if self.model.hip is not None and which.any():
             hc, hu = self._hip_plan(which)
-            idx = torch.from_numpy(np.flatnonzero(which))
+            idx = here(torch.from_numpy(np.flatnonzero(which)))
             self.hip_c, self.hip_u = self.hip_c.clone(), self.hip_u.clone()
             self.hip_c[idx], self.hip_u[idx] = hc, hu
 
     @torch.inference_mode()
     def act(self, state_history: np.ndarray) -> np.ndarray:
         b = self._b
-        states = torch.from_numpy(np.asarray(self.norm.norm_state(state_history), np.float32))
+        states = here(torch.from_numpy(np.asarray(self.norm.norm_state(state_history), np.float32)))
         frame = (
-            torch.from_numpy(np.asarray(self.frame, np.int64).copy())
+            here(torch.from_numpy(np.asarray(self.frame, np.int64).copy()))
             if self.model.clock is not None
             else None
         )
@@ -198,7 +199,7 @@ class MINDPolicy:
         now = np.asarray(state_history)[:, -1]
         known = None
         if self._tail is not None:  # re-encoded: a delta action is relative to the state it runs in
-            known = torch.from_numpy(self.codec.encode(self._tail, now))
+            known = here(torch.from_numpy(self.codec.encode(self._tail, now)))
         a, _, _ = self.diffusion.sample(
             self._denoiser(self.model.adit, lambda on: self.model.adit_condition(
                 self._text(on), self._rep(states, on), self._pick(self.hip_c, self.hip_u, on),
@@ -209,5 +210,5 @@ class MINDPolicy:
         )  # fmt: skip
         self.frame = np.asarray(self.frame, np.int64) + self.chunk
         if self.overlap:
-            self._tail = self.codec.decode(a[:, self.chunk : self.chunk + self.overlap].numpy(), now)
-        return self.codec.decode(a[:, : self.chunk].numpy(), now)
+            self._tail = self.codec.decode(a[:, self.chunk : self.chunk + self.overlap].cpu().numpy(), now)
+        return self.codec.decode(a[:, : self.chunk].cpu().numpy(), now)

@@ -16,6 +16,7 @@ import torch
 
 from harness.data.episodes import PhysDataset
 from harness.data.windows import WindowDataset, WindowSpec, whole_sequences
+from harness.device import autocast, here
 from harness.text import load_backbone
 from methods.common.checkpoint import FINAL, KIND, LAST
 from methods.common.checkpoint import save as save_checkpoint
@@ -154,7 +155,7 @@ class Trainer:
         for d, e in self.extra.items():
             e.model.load_state_dict(state["ema_extra"][str(d)])
         self.opt.load_state_dict(state["opt"])
-        self.latent_mean, self.latent_std = ckpt["latent_mean"], ckpt["latent_std"]
+        self.latent_mean, self.latent_std = here(ckpt["latent_mean"]), here(ckpt["latent_std"])
 
     def _save_extra(self, final: dict) -> None:
         """``model_ema<d>.pt`` per extra decay: the final checkpoint as if trained with
@@ -175,7 +176,8 @@ class Trainer:
             x = torch.cat([x, self.batches.whole[rng.integers(len(self.batches.whole), size=n_whole)]])
         for g in self.vae_opt.param_groups:
             g["lr"] = _lr(it, cfg, cfg.vae_lr, cfg.vae_iters)
-        loss, info = self.vae.loss(x, cfg.kl_weight)
+        with autocast():
+            loss, info = self.vae.loss(here(x), cfg.kl_weight)
         self.vae_opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.vae.parameters(), cfg.grad_clip)
@@ -189,9 +191,9 @@ class Trainer:
         if self.vae is None:
             return
         rng = np.random.default_rng([self.cfg.seed, 99])
-        b = self.batches.sample(rng, 2048, 0)
+        b = here(self.batches.sample(rng, 2048, 0))
         z = torch.cat([self.vae.encode(b["future"])[0].reshape(-1, self.cfg.latent_dim),
-                       self.vae.encode(self.batches.whole)[0].reshape(-1, self.cfg.latent_dim)])  # fmt: skip
+                       self.vae.encode(here(self.batches.whole))[0].reshape(-1, self.cfg.latent_dim)])  # fmt: skip
         self.latent_mean, self.latent_std = z.mean(0), z.std(0).clamp_min(1e-4)
 
     @torch.no_grad()
@@ -204,7 +206,7 @@ class Trainer:
         cfg = self.cfg
         if self.vae is not None:
             self.vae.eval().requires_grad_(False)  # frozen: only its encoder is used from here on
-        b = self.batches.sample(rng, cfg.batch, it)
+        b = here(self.batches.sample(rng, cfg.batch, it))
         if cfg.history_noise > 0:
             b["history"] = b["history"] + cfg.history_noise * torch.randn_like(b["history"])
         batch = {
@@ -225,7 +227,8 @@ class Trainer:
         for g in self.opt.param_groups:
             g["lr"] = _lr(it, cfg, cfg.lr, cfg.iters)
         self.model.train()
-        losses = self.model.losses(batch)
+        with autocast():
+            losses = self.model.losses(batch)
         self.opt.zero_grad(set_to_none=True)
         losses["total"].backward()
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from harness.device import generator, here
 from methods.common.diffusion import Diffusion
 from methods.common.normalize import MinMax
 from methods.common.text import TokenCache
@@ -34,7 +35,7 @@ class PDPPolicy:
     @torch.inference_mode()
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)
-        self.gen = torch.Generator().manual_seed(int(seed))
+        self.gen = generator(seed)
         self.sentence = self.sentences.batch(list(texts))
         self.tok = self.tokens.batch(list(texts)) if self.tokens is not None else (None, None)
 
@@ -60,8 +61,8 @@ class PDPPolicy:
 
     @torch.inference_mode()
     def act(self, state_history: np.ndarray) -> np.ndarray:
-        obs = self.state_norm(torch.from_numpy(np.asarray(state_history, np.float32)))
+        obs = self.state_norm(here(torch.from_numpy(np.asarray(state_history, np.float32))))
         shape = (self._b, self.cfg.action_horizon, self.model.head.out_features)
         clip = 1.0 if self.cfg.clip_sample else None
         x = self.diffusion.ddpm_sample(self._denoise(obs), shape, self.guidance, self.gen, clip=clip)
-        return self.action_norm.inverse(x[:, : self.chunk].numpy().astype(np.float64))
+        return self.action_norm.inverse(x[:, : self.chunk].cpu().numpy().astype(np.float64))

@@ -13,6 +13,7 @@ import torch
 
 from harness.data.episodes import PhysDataset
 from harness.data.windows import WindowDataset, WindowSpec
+from harness.device import autocast, here
 from harness.text import load_backbone
 from methods.common.diffusion import Diffusion
 from methods.common.ema import EMA
@@ -39,7 +40,7 @@ class Sentences:
 
     def batch(self, captions: list[str]) -> torch.Tensor:
         self.add(captions)
-        return torch.from_numpy(np.stack([self._rows[c] for c in captions]).astype(np.float32))
+        return here(torch.from_numpy(np.stack([self._rows[c] for c in captions]).astype(np.float32)))
 
 
 def fit_normalisers(data: PhysDataset, episodes) -> tuple[MinMax, MinMax]:
@@ -122,7 +123,7 @@ class Trainer:
         }
         if self.tokens is not None:
             out["tokens"], out["token_mask"] = self.tokens.batch(captions)
-        return out
+        return here(out)
 
     def step(self, it: int, rng: np.random.Generator) -> dict[str, float]:
         cfg = self.cfg
@@ -137,8 +138,11 @@ class Trainer:
         for g in self.opt.param_groups:
             g["lr"] = cosine_warmup(it, cfg.warmup, cfg.iters, cfg.lr)
         self.model.train()
-        pred = self.model(x_k, k, b["obs"], b["sentence"], text_on, b.get("tokens"), b.get("token_mask"))
-        err = ((pred - x0) ** 2).mean(-1)  # (B, T_action); past an episode's end the padding is masked
+        with autocast():
+            pred = self.model(x_k, k, b["obs"], b["sentence"], text_on, b.get("tokens"), b.get("token_mask"))
+        err = ((pred.float() - x0) ** 2).mean(
+            -1
+        )  # (B, T_action); past an episode's end the padding is masked
         w = b["mask"].float()
         loss = (err * w).sum() / w.sum().clamp_min(1.0)
         self.opt.zero_grad(set_to_none=True)

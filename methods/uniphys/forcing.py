@@ -9,6 +9,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+from harness.device import here
 from methods.common.diffusion import cosine_alpha_bar
 
 
@@ -58,8 +59,8 @@ class Forcing:
         matrix = self.schedule(horizon, kind)
         ab_stab = self.ab[self.stab]
         for m in range(len(matrix) - 1):
-            lv_from = torch.cat([torch.full((c,), -1), self.levels[torch.from_numpy(matrix[m])]])
-            lv_to = torch.cat([torch.full((c,), -1), self.levels[torch.from_numpy(matrix[m + 1])]])
+            lv_from = torch.cat([torch.full((c,), -1), self.levels[here(torch.from_numpy(matrix[m]))]])
+            lv_to = torch.cat([torch.full((c,), -1), self.levels[here(torch.from_numpy(matrix[m + 1]))]])
             clean = lv_from < 0
             shown = torch.where(clean, torch.full_like(lv_from, self.stab), lv_from)
             # a clean frame is shown at the stabilising level, scaled as if noised there (without noise)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from harness.device import generator
 from methods.pdp.train import Sentences
 from methods.uniphys.action_vae import ActionVAE
 from methods.uniphys.config import UniPhysConfig
@@ -46,7 +47,7 @@ class UniPhysPolicy:
     @torch.inference_mode()
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)
-        self.gen = torch.Generator().manual_seed(int(seed))
+        self.gen = generator(seed)
         self.sentence = self.sentences.batch(list(texts))
         self.tokens: list[torch.Tensor] = []  # executed frames' tokens (B, token_dim)
         self.prev = self._hold()  # the action part of the first frame's token
@@ -87,4 +88,4 @@ class UniPhysPolicy:
             a_n = self.vae.decode(z, s)
         else:
             a_n = rep
-        return self.norm.action_raw(a_n).numpy().astype(np.float64)[:, None]
+        return self.norm.action_raw(a_n).cpu().numpy().astype(np.float64)[:, None]

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
+from harness.device import autocast, here
 from harness.sim.model import build_model
 from harness.sim.pose import neutral_qpos
 from harness.text import load_backbone
@@ -35,14 +36,14 @@ class Norm:
         self.s_std = torch.tensor(stats["state_std"], dtype=torch.float32)
         self.a_mean = torch.tensor(stats["action_mean"], dtype=torch.float32)
         self.a_std = torch.tensor(stats["action_std"], dtype=torch.float32).clamp_min(1e-4)
-        self.z_mean = None if latent_mean is None else torch.as_tensor(latent_mean, dtype=torch.float32)
-        self.z_std = None if latent_std is None else torch.as_tensor(latent_std, dtype=torch.float32)
+        self.z_mean = None if latent_mean is None else here(torch.as_tensor(latent_mean, dtype=torch.float32))
+        self.z_std = None if latent_std is None else here(torch.as_tensor(latent_std, dtype=torch.float32))
 
     def state(self, s):
-        return (torch.from_numpy(np.array(s, np.float32)) - self.s_mean) / self.s_std
+        return (here(torch.from_numpy(np.array(s, np.float32))) - self.s_mean) / self.s_std
 
     def action(self, a):
-        return (torch.from_numpy(np.array(a, np.float32)) - self.a_mean) / self.a_std
+        return (here(torch.from_numpy(np.array(a, np.float32))) - self.a_mean) / self.a_std
 
     def action_raw(self, a_n: torch.Tensor) -> torch.Tensor:
         return a_n * self.a_std + self.a_mean
@@ -112,7 +113,8 @@ class Trainer:
         if self.vae is not None:
             self.vae.load_state_dict(ckpt["vae"])
             self.vae_opt.load_state_dict(ckpt["resume"]["vae_opt"])
-        self.latent_mean, self.latent_std = ckpt["latent_mean"], ckpt["latent_std"]
+        self.latent_mean = None if ckpt["latent_mean"] is None else here(ckpt["latent_mean"])
+        self.latent_std = None if ckpt["latent_std"] is None else here(ckpt["latent_std"])
 
     # -------------------------------------------------------------- data
     def _rows(self, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -125,7 +127,8 @@ class Trainer:
         s, a = self.norm.state(self.data.states[rows]), self.norm.action(self.data.actions[rows])
         for g in self.vae_opt.param_groups:
             g["lr"] = cosine_warmup(it, min(500, cfg.vae_iters // 10 + 1), cfg.vae_iters, cfg.vae_lr)
-        loss, info = self.vae.loss(s, a, cfg.vae_kl)
+        with autocast():
+            loss, info = self.vae.loss(s, a, cfg.vae_kl)
         self.vae_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.vae_opt.step()
@@ -167,14 +170,14 @@ class Trainer:
             if self._latents is None:
                 self._latent_table()
             act = self._latents[np.maximum(prev, 0)]
-            act[torch.from_numpy(first)] = 0.0  # the zero latent: the neutral hold of the warm-up
+            act[here(torch.from_numpy(first))] = 0.0  # the zero latent: the neutral hold of the warm-up
         else:
             pf = np.maximum(prev, 0).reshape(-1)
             po = np.argsort(pf)
             act = torch.empty(len(pf), 69)
             act[po] = self.norm.action(self.data.actions[pf[po]])
             act = act.view(n, w, 69)
-            act[torch.from_numpy(first)] = self.neutral
+            act[here(torch.from_numpy(first))] = self.neutral
         caps = [self.captions[k][int(rng.integers(len(self.captions[k])))] for k in e]
         return torch.cat([act, s], -1), caps
 
@@ -186,7 +189,8 @@ class Trainer:
         for g in self.opt.param_groups:
             g["lr"] = cosine_warmup(it, cfg.warmup, cfg.iters, cfg.lr)
         self.model.train()
-        loss = self.forcing.loss(self.model, x0, sentence, text_on)
+        with autocast():
+            loss = self.forcing.loss(self.model, x0, sentence, text_on)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
