@@ -203,7 +203,9 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             if all(j.key != tkey for j in jobs):  # one training for every cell that shares it
                 jobs.append(Job(cell, seed, "train", tkey, ("train", "--method", method, "--config",
                                 prof.get("config", "cpu"), "--data", str(data), "--out", str(tout), *sets), tout))  # fmt: skip
-            rkey = _key({"kind": "run", "train": tkey, "evaluator": ev_hash, "run": run_keyed})
+            rkey = _key(
+                {"kind": "run", "method": cell.method, "train": tkey, "evaluator": ev_hash, "run": run_keyed}
+            )
             rout = cache / "run" / rkey
             jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
                             "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout))  # fmt: skip

@@ -55,15 +55,16 @@ def test_smoke_sweeps_then_tables(ready, capsys):
     ))  # fmt: skip
     for name in ("mind_ablation", "mind_latent", "mind_scale"):
         assert main(["sweep", f"{SWEEPS}/{name}.toml", *_args(root)]) == 0
-    assert main(["sweep", str(comparison), *_args(root)]) == 0
+    # CLoSD's planner learns the clips the expert tracked, which this synthetic Phys-GT has not
+    # (tests/test_closd.py trains it on a real collection): its two rows print their reason
+    assert main(["sweep", str(comparison), *_args(root), "--only", "physgt,pdp,uniphys,mind,kimodo"]) == 0
     trained = list((root / "cache" / "train").iterdir())
     # 6 ablation rows + 4 latent points (L32_D4 is R6) + 3 compute points (x1 is R6) + PDP +
-    # UniPhys + CLoSD (plan_track rolls out the same planner) + MIND (R6 again): 16 trainings
-    assert len(trained) == 16
+    # UniPhys + MIND (R6 again): 15 trainings
+    assert len(trained) == 15
     scaled = json.loads((root / "tables" / "smoke" / "mind_scale" / "x3_seed0.json").read_text())
     assert scaled["split"] == "val" and 0 < scaled["physgt_val"]["top3"] <= 1
-    for cell in ("closd", "plan_track", "uniphys"):
-        assert (root / "tables" / "smoke" / "comparison" / f"{cell}_seed0.json").exists()
+    assert (root / "tables" / "smoke" / "comparison" / "uniphys_seed0.json").exists()
     capsys.readouterr()
     assert main(["sweep", f"{SWEEPS}/mind_ablation.toml", *_args(root)]) == 0
     out = capsys.readouterr().out
@@ -88,6 +89,17 @@ def test_smoke_sweeps_then_tables(ready, capsys):
     for r in ("R1", "R2", "R3", "R4", "R5", "R6"):
         assert f"| {r}:" in ablation
     assert "state_adaln" in ablation  # the footer names the fields every row keeps
+
+
+def test_plan_track_rolls_out_the_closd_planner_trained_once(ready, tmp_path):
+    jobs = plan(read_sweep(f"{SWEEPS}/comparison.toml"), "smoke", ready / "physgt", ready / "evaluator",
+                tmp_path / "cache", only=["closd", "plan_track"])  # fmt: skip
+    trains = [j for j in jobs if j.kind == "train"]
+    runs = {j.cell.name: j for j in jobs if j.kind == "run"}
+    assert len(trains) == 1 and trains[0].argv[:3] == ("train", "--method", "closd")
+    assert runs["plan_track"].argv[:3] == ("run", "--method", "plan_track")
+    assert runs["plan_track"].argv[4] == runs["closd"].argv[4] == str(trains[0].out / "model.pt")
+    assert runs["plan_track"].key != runs["closd"].key
 
 
 def test_a_row_of_another_evaluator_is_refused(ready, tmp_path):

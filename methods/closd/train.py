@@ -34,7 +34,12 @@ def motion_library(data: PhysDataset):
     from harness.motion.store import load_library, verify_library
 
     path = data.manifest.get("motion_library")
-    if not path or not Path(path).is_dir():
+    if not path:
+        raise ValueError(
+            f"{data.root}: its manifest names no motion library (it was not made by `harness collect`); "
+            "the planner learns the clips the expert tracked"
+        )
+    if not Path(path).is_dir():
         raise ValueError(
             f"{data.root}: its motion library {path!r} is not on this machine (harness data makes it)"
         )
