@@ -50,10 +50,10 @@ def default_evaluator() -> Path | None:
 def default_checkpoint(method: str, config: str = "cpu") -> Path | None:
     """runs/<method>/<config>/model.pt, else the shipped one; a method that runs another's
     checkpoint (plan_track: the CLoSD planner's) names it as ``checkpoint_method``."""
-    from harness.methods import load_method
+    from harness.methods import trained_method
 
     try:
-        method = getattr(load_method(method), "checkpoint_method", method)
+        method = trained_method(method)
     except ValueError:
         pass
     return _first_existing(Path(f"runs/{method}/{config}/model.pt"), SHIPPED / method / config / "model.pt")

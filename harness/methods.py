@@ -105,6 +105,12 @@ def available_methods() -> dict[str, str]:
     return found
 
 
+def trained_method(name: str) -> str:
+    """The method whose training ``name`` rolls out: its own, or the one it names as
+    ``checkpoint_method`` (plan_track rolls out the CLoSD planner)."""
+    return getattr(load_method(name), "checkpoint_method", name)
+
+
 def method_help() -> str:
     """``--method`` help: the registered names."""
     return f"one of: {', '.join(sorted(available_methods()))} (default mind)"

@@ -125,7 +125,7 @@ def resolved_config(cell: Cell, prof: dict, seed: int) -> dict:
 
     from harness.config import load
     from harness.method_commands import config_path
-    from harness.methods import load_method
+    from harness.methods import load_method, trained_method
 
     method = trained_method(cell.method)
     cls = load_method(method)
@@ -141,7 +141,7 @@ def cell_overrides(cell: Cell, prof: dict, seed: int) -> dict:
     iterations (the resolved ``iters`` times ``scale``, rounded)."""
     from harness.config import load
     from harness.method_commands import config_path
-    from harness.methods import load_method
+    from harness.methods import load_method, trained_method
 
     method = trained_method(cell.method)
     overrides = {**prof.get("set", {}).get(method, {}), **cell.sets, "seed": seed}
@@ -152,20 +152,12 @@ def cell_overrides(cell: Cell, prof: dict, seed: int) -> dict:
     return overrides
 
 
-def trained_method(method: str) -> str:
-    """The method whose training a cell's checkpoint comes from: its own, or the one it names
-    as ``checkpoint_method`` (plan_track rolls out the CLoSD planner, trained once for both)."""
-    from harness.methods import load_method
-
-    return getattr(load_method(method), "checkpoint_method", method)
-
-
 def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, seeds: list[int] | None = None,
          only: list[str] | None = None) -> list[Job]:  # fmt: skip
     """Every job of the sweep, configs resolved and validated first (a bad cell fails the
     whole sweep before anything runs)."""
     from harness.data.episodes import load_dataset
-    from harness.methods import available_methods
+    from harness.methods import available_methods, trained_method
 
     prof = sweep.profile(profile)
     seeds = seeds or list(prof.get("seeds", [0]))

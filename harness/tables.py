@@ -225,6 +225,19 @@ def _paper_block(table: str, rows: list[Row]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _save_figure(fig, table: str, out: Path, name: str) -> list[Path]:
+    """A figure as OUT/NAME.png and its numbers as OUT/NAME.csv."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    png, csv_path = out / f"{name}.png", out / f"{name}.csv"
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    write_text_atomic(csv_path, table)
+    return [png, csv_path]
+
+
 def latent_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
     """The latent-size figure: top-3 and FID against latent size (at 1/4) and downsampling
     (at 32), as PNG and CSV."""
@@ -258,13 +271,7 @@ def latent_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]
         ax2.set_ylabel("FID")
         ax.set_xticks(xs)
         ax.set_title(name)
-    fig.tight_layout()
-    png, csv_path = out / f"{sweep.name}.png", out / f"{sweep.name}.csv"
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    write_text_atomic(csv_path, buf.getvalue())
-    return [png, csv_path]
+    return _save_figure(fig, buf.getvalue(), out, sweep.name)
 
 
 def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
@@ -329,13 +336,7 @@ def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
         ax.set_ylabel(name)
         ax.set_title(name)
         ax.legend()
-    fig.tight_layout()
-    png, csv_path = out / f"{sweep.name}.png", out / f"{sweep.name}.csv"
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    write_text_atomic(csv_path, buf.getvalue())
-    return [png, csv_path]
+    return _save_figure(fig, buf.getvalue(), out, sweep.name)
 
 
 FIGURES = {"latent": latent_figure, "scale": scale_figure}
