@@ -3,8 +3,12 @@ closed-loop rollouts (policy + physics).
 
 Latency is the time of one ``act`` call (MIND: IIP + ADiT, DDIM with CFG, VAE encoding of the
 history; PDP: 10 ancestral DDPM passes of its encoder-decoder) divided by the chunk of
-actions it returns. Weights are freshly initialised: the cost of a forward pass does not
-depend on their values. One torch thread, so the figure is per core.
+actions it returns. UniPhys and the planner + tracker rows (CLoSD, plan-then-track) are timed
+over one whole plan (UniPhys: its 8-frame chunk; CLoSD: one 2 s plan, CFG over 10 steps, and
+the 60 tracker steps that follow it), so the planner is amortised over what it plans. Weights
+are freshly initialised: the cost of a forward pass does not depend on their values (CLoSD's
+plans are kept near the neutral pose by its frame statistics, so the tracker sees a
+reference it can follow). One torch thread, so the figure is per core.
 """
 
 from __future__ import annotations
@@ -61,7 +65,28 @@ def _uniphys_policy(name: str, schedule: str = "pyramid"):
     return UniPhysPolicy(cfg, UniPhysModel(cfg, backbone.width), vae, norm, backbone, schedule=schedule)
 
 
+def _closd_policy(name: str, loop: str):
+    from harness.sim.env import HumanoidEnv
+    from methods.closd.config import ClosdConfig
+    from methods.closd.frames import anchor_of, to_frames
+    from methods.closd.model import Planner
+    from methods.closd.policy import ClosdPolicy
+
+    cfg = load(ClosdConfig, config_path("closd", name))
+    torch.manual_seed(0)
+    backbone = load_backbone(cfg.text_encoder)
+    neutral = HumanoidEnv(1).neutral_qpos[None, None]
+    xy, yaw = anchor_of(neutral[:, -1])
+    mean = to_frames(neutral, xy, yaw)[0, 0]
+    return ClosdPolicy(cfg, Planner(cfg, backbone.width), mean, np.full_like(mean, 0.02), backbone, loop)
+
+
 def _policy(name: str, method: str = "mind"):
+    if method in ("closd", "plan_track"):
+        key = (method, name)
+        if key not in _CACHE:
+            _CACHE[key] = _closd_policy(name, "closed" if method == "closd" else "open")
+        return _CACHE[key]
     if method.startswith("uniphys"):
         key = (method, name)
         if key not in _CACHE:
@@ -90,13 +115,31 @@ def _policy(name: str, method: str = "mind"):
 
 @pytest.mark.parametrize("batch", [1, 32])
 @pytest.mark.parametrize("config", ["cpu", "paper"])
-@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "uniphys_full"])
+@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "uniphys_full", "closd", "plan_track"])
 def test_policy_latency(benchmark, method, config, batch):
     torch.set_num_threads(1)
     policy = _policy(config, method)
     hist = np.zeros((batch, policy.history, 358))
     with torch.inference_mode():
         policy.begin(["a person walks forward and waves"] * batch, hist[:, -1], 0)
+        if method in ("closd", "plan_track"):
+            from harness.sim.env import HumanoidEnv
+
+            env = HumanoidEnv(batch)
+            env.reset()
+            qpos, qvel, steps = env.qpos, env.qvel, policy.cfg.replan_every
+
+            def one_plan():  # a plan and the tracker steps it feeds
+                policy.begin(["a person walks forward and waves"] * batch, hist[:, -1], 0)
+                for _ in range(steps):
+                    policy.act(hist, qpos, qvel)
+
+            benchmark.pedantic(one_plan, rounds=2, warmup_rounds=0)
+            if benchmark.stats is not None:
+                per_step = benchmark.stats["mean"] / steps
+                benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
+                benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
+            return
         if method.startswith("uniphys"):
             # one chunk of `horizon` control steps: the plan, then the decodes that follow it
             for _ in range(policy.cfg.warmup_steps):
@@ -119,7 +162,7 @@ def test_policy_latency(benchmark, method, config, batch):
 
 
 @pytest.mark.parametrize("batch", [1, 32])
-@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "uniphys_full"])
+@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "uniphys_full", "closd", "plan_track"])
 def test_closed_loop_real_time_factor(benchmark, method, batch):
     """cpu config, 2 s episodes: simulated seconds per wall second (policy + physics)."""
     torch.set_num_threads(1)

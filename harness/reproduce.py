@@ -12,7 +12,8 @@ and the output hashes of the stages it reads. ``OUT/reproduce.json`` records eac
 stage (command, key, output hash, summary path, wall time), written atomically after every
 stage; a second call skips each stage whose key and output are unchanged, and an
 interrupted stage is resumed by its own command (collection, evaluator and training resume
-where they stopped). The baselines join ``STAGES`` as they are built (PDP and UniPhys so far).
+where they stopped). Every baseline is a stage: PDP, UniPhys, and CLoSD's planner with its two rows (CLoSD and
+plan-then-track).
 """
 
 from __future__ import annotations
@@ -218,6 +219,27 @@ STAGES: tuple[Stage, ...] = (
         ("uniphys", "evaluator"), lambda o: o / "run" / "uniphys",
         lambda o: _rollouts_hash(o / "run" / "uniphys"), _run_config, 480,
     ),
+    Stage(
+        "closd",
+        lambda o, w: ["train", "--method", "closd", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "closd" / "cpu")],
+        ("physgt",), lambda o: o / "closd" / "cpu", lambda o: _weights_hash(o / "closd" / "cpu" / "model.pt", ("ema",)),
+        _train_config, 1800,
+    ),
+    Stage(
+        "run_closd",
+        lambda o, w: ["run", "--method", "closd", "--ckpt", str(o / "closd" / "cpu" / "model.pt"),
+                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "closd")],
+        ("closd", "evaluator"), lambda o: o / "run" / "closd",
+        lambda o: _rollouts_hash(o / "run" / "closd"), _run_config, 900,
+    ),
+    Stage(
+        # the same planner open loop (plan_track's checkpoint is CLoSD's)
+        "run_plan_track",
+        lambda o, w: ["run", "--method", "plan_track", "--ckpt", str(o / "closd" / "cpu" / "model.pt"),
+                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "plan_track")],
+        ("closd", "evaluator"), lambda o: o / "run" / "plan_track",
+        lambda o: _rollouts_hash(o / "run" / "plan_track"), _run_config, 900,
+    ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
 
@@ -240,6 +262,10 @@ PROFILES: dict[str, dict[str, list[str]]] = {
                     "--set", "batch=8", "--set", "width=32", "--set", "layers=1", "--set", "heads=2", "--set", "ffn=64",
                     "--set", "vae_width=32", "--set", "vae_layers=1", "--set", "vae_batch=32"],
         "run_uniphys": ["--reps", "1", "--batch", "64"],
+        "closd": ["--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5", "--set", "batch=8",
+                  "--set", "width=32", "--set", "layers=1", "--set", "heads=2", "--set", "ffn=64"],
+        "run_closd": ["--reps", "1", "--batch", "64"],
+        "run_plan_track": ["--reps", "1", "--batch", "64"],
     },
 }  # fmt: skip
 

@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from harness.data.episodes import Episode, done_episodes, finalize, write_episode
@@ -138,6 +139,16 @@ class Tracker:
         ]
 
     def run(
+        self, clip: MotionClip, episode_id: str, noisy: bool, dagger: bool = False
+    ) -> tuple[Episode, float, float, float]:
+        # One BLAS thread, whatever the process was started with: the expert's least squares
+        # go through numpy's BLAS, whose sums (and so the episodes' last bits and the data
+        # hash) depend on its thread count, and a Ray actor, a local worker and this process
+        # would otherwise each start with their own.
+        with threadpool_limits(1):
+            return self._run(clip, episode_id, noisy, dagger)
+
+    def _run(
         self, clip: MotionClip, episode_id: str, noisy: bool, dagger: bool = False
     ) -> tuple[Episode, float, float, float]:
         """Roll out one episode, searching over the expert configs after a failure.
