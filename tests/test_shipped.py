@@ -36,10 +36,32 @@ def test_shipped_checkpoints_come_from_the_default_collection_at_a_clean_commit(
     default_hash = collection["data_hash"]
     command = collection["provenance"]["command"]
     assert command.startswith("harness collect ") and "--set" not in command and "--retry" not in command
-    for summary_file in (EV / "summary.json", SHIPPED / "mind" / "cpu" / "summary.json"):
+    shipped = sorted(SHIPPED.glob("*/cpu/summary.json"))
+    assert SHIPPED / "mind" / "cpu" / "summary.json" in shipped
+    for summary_file in (EV / "summary.json", *shipped):
         summary = json.loads(summary_file.read_text())
         assert summary["data_hash"] == default_hash, summary_file
         prov = summary["provenance"]
         assert prov["data_hash"] == default_hash, summary_file
         assert not prov["code_version"].endswith("-dirty"), summary_file
     assert not collection["provenance"]["code_version"].endswith("-dirty")
+
+
+@pytest.mark.parametrize("name", ["mind", "pdp", "uniphys", "closd", "plan_track"])
+def test_every_shipped_method_loads_and_acts(name):
+    """A fresh `harness run --method NAME` finds a checkpoint that loads and acts, from the
+    neutral pose, with the rollout contract (the simulator's state for a policy that asks)."""
+    from harness.methods import load_method, trained_method
+    from harness.sim.env import HumanoidEnv
+
+    path = SHIPPED / trained_method(name) / "cpu" / "model.pt"
+    if not path.exists():
+        pytest.skip(f"{path} is not shipped")
+    policy = load_method(name).load(path)
+    env = HumanoidEnv(1)
+    state = env.reset()
+    hist = np.repeat(state[:, None], policy.history, 1)
+    policy.begin(["a person waves with the right hand"], state, 0)
+    extra = (env.qpos, env.qvel) if getattr(policy, "needs_sim_state", False) else ()
+    actions = policy.act(hist, *extra)
+    assert actions.shape[0] == 1 and actions.shape[-1] == 69 and np.isfinite(actions).all()
