@@ -24,25 +24,14 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=2)
     args = p.parse_args()
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.test_distributed import SETS, _free_port
+    from tests.test_distributed import SETS, _free_port, train_argv
     from tests.test_evaluator import make_dataset
 
     tmp = Path(tempfile.mkdtemp())
     data = make_dataset(tmp / "physgt")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     sets = [s.replace("iters=60", f"iters={args.iters}") for s in SETS]
-    base = [
-        "harness.cli",
-        "train",
-        "--method",
-        "pdp",
-        "--config",
-        "cpu",
-        "--data",
-        str(data.root),
-        "--quiet",
-        *sets,
-    ]
+    base = train_argv(data.root, sets)
     for rep in range(args.reps):
         t = time.perf_counter()
         subprocess.run([sys.executable, "-m", *base, "--out", str(tmp / f"one{rep}"), "--set", "batch=32"],

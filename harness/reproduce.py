@@ -12,8 +12,8 @@ and the output hashes of the stages it reads. ``OUT/reproduce.json`` records eac
 stage (command, key, output hash, summary path, wall time), written atomically after every
 stage; a second call skips each stage whose key and output are unchanged, and an
 interrupted stage is resumed by its own command (collection, evaluator and training resume
-where they stopped). Every baseline is a stage: PDP, UniPhys, and CLoSD's planner with its two rows (CLoSD and
-plan-then-track).
+where they stopped). Every baseline is a stage: PDP, UniPhys, and CLoSD's planner with its two
+rows (CLoSD and plan-then-track).
 """
 
 from __future__ import annotations

@@ -22,14 +22,9 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _losses(out) -> np.ndarray:
-    return np.array([json.loads(x)["loss"] for x in (out / "train_log.jsonl").read_text().splitlines()])
-
-
-def test_two_processes_match_one_with_the_same_effective_batch(tmp_path):
-    data = make_dataset(tmp_path / "physgt")
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    base = [
+def train_argv(data_root, sets=SETS) -> list[str]:
+    """``python -m`` arguments of the tiny PDP training (``--out`` and ``batch`` to add)."""
+    return [
         "harness.cli",
         "train",
         "--method",
@@ -37,10 +32,20 @@ def test_two_processes_match_one_with_the_same_effective_batch(tmp_path):
         "--config",
         "cpu",
         "--data",
-        str(data.root),
+        str(data_root),
         "--quiet",
-        *SETS,
+        *sets,
     ]
+
+
+def _losses(out) -> np.ndarray:
+    return np.array([json.loads(x)["loss"] for x in (out / "train_log.jsonl").read_text().splitlines()])
+
+
+def test_two_processes_match_one_with_the_same_effective_batch(tmp_path):
+    data = make_dataset(tmp_path / "physgt")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    base = train_argv(data.root)
     one = tmp_path / "one"
     subprocess.run([sys.executable, "-m", *base, "--out", str(one), "--set", "batch=32"], check=True, env=env)
     two = tmp_path / "two"
