@@ -155,6 +155,30 @@ def _no_config(argv: list[str]) -> dict:
     return {}
 
 
+def _train_stage(method: str, weights: tuple[str, ...], estimate_s: float = 1800) -> Stage:
+    """``harness train --method METHOD --config cpu`` on the collection; its output hash is that
+    of the checkpoint entries ``weights``."""
+    out = lambda o: o / method / "cpu"  # noqa: E731
+    return Stage(
+        method,
+        lambda o, w: ["train", "--method", method, "--config", "cpu", "--data", str(o / "physgt"), "--out", str(out(o))],
+        ("physgt",), out, lambda o: _weights_hash(out(o) / "model.pt", weights), _train_config, estimate_s,
+    )  # fmt: skip
+
+
+def _run_stage(method: str, estimate_s: float, trained: str | None = None) -> Stage:
+    """``harness run --method METHOD`` on the test split with the checkpoint of the ``trained``
+    stage (default: the method's own) and the evaluator."""
+    trained = trained or method
+    out = lambda o: o / "run" / method  # noqa: E731
+    return Stage(
+        f"run_{method}",
+        lambda o, w: ["run", "--method", method, "--ckpt", str(o / trained / "cpu" / "model.pt"),
+                      "--evaluator", str(o / "evaluator"), "--out", str(out(o))],
+        (trained, "evaluator"), out, lambda o: _rollouts_hash(out(o)), _run_config, estimate_s,
+    )  # fmt: skip
+
+
 STAGES: tuple[Stage, ...] = (
     Stage(
         "motions",
@@ -179,67 +203,15 @@ STAGES: tuple[Stage, ...] = (
         lambda o: _sha256_files([o / "evaluator" / f for f in ("evaluator.pt", "reference.npz", "test_items.json")]),
         _evaluator_config, 720,
     ),
-    Stage(
-        "mind",
-        lambda o, w: ["train", "--method", "mind", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "mind" / "cpu")],
-        ("physgt",), lambda o: o / "mind" / "cpu", lambda o: _weights_hash(o / "mind" / "cpu" / "model.pt"),
-        _train_config, 1800,
-    ),
-    Stage(
-        "run_mind",
-        lambda o, w: ["run", "--method", "mind", "--ckpt", str(o / "mind" / "cpu" / "model.pt"),
-                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "mind")],
-        ("mind", "evaluator"), lambda o: o / "run" / "mind",
-        lambda o: _rollouts_hash(o / "run" / "mind"), _run_config, 240,
-    ),
-    Stage(
-        "pdp",
-        lambda o, w: ["train", "--method", "pdp", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "pdp" / "cpu")],
-        ("physgt",), lambda o: o / "pdp" / "cpu",
-        lambda o: _weights_hash(o / "pdp" / "cpu" / "model.pt", ("ema",)), _train_config, 1800,
-    ),
-    Stage(
-        "run_pdp",
-        lambda o, w: ["run", "--method", "pdp", "--ckpt", str(o / "pdp" / "cpu" / "model.pt"),
-                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "pdp")],
-        ("pdp", "evaluator"), lambda o: o / "run" / "pdp",
-        lambda o: _rollouts_hash(o / "run" / "pdp"), _run_config, 360,
-    ),
-    Stage(
-        "uniphys",
-        lambda o, w: ["train", "--method", "uniphys", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "uniphys" / "cpu")],
-        ("physgt",), lambda o: o / "uniphys" / "cpu",
-        lambda o: _weights_hash(o / "uniphys" / "cpu" / "model.pt", ("model", "vae", "latent_mean", "latent_std")),
-        _train_config, 1800,
-    ),
-    Stage(
-        "run_uniphys",
-        lambda o, w: ["run", "--method", "uniphys", "--ckpt", str(o / "uniphys" / "cpu" / "model.pt"),
-                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "uniphys")],
-        ("uniphys", "evaluator"), lambda o: o / "run" / "uniphys",
-        lambda o: _rollouts_hash(o / "run" / "uniphys"), _run_config, 480,
-    ),
-    Stage(
-        "closd",
-        lambda o, w: ["train", "--method", "closd", "--config", "cpu", "--data", str(o / "physgt"), "--out", str(o / "closd" / "cpu")],
-        ("physgt",), lambda o: o / "closd" / "cpu", lambda o: _weights_hash(o / "closd" / "cpu" / "model.pt", ("ema",)),
-        _train_config, 1800,
-    ),
-    Stage(
-        "run_closd",
-        lambda o, w: ["run", "--method", "closd", "--ckpt", str(o / "closd" / "cpu" / "model.pt"),
-                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "closd")],
-        ("closd", "evaluator"), lambda o: o / "run" / "closd",
-        lambda o: _rollouts_hash(o / "run" / "closd"), _run_config, 900,
-    ),
-    Stage(
-        # the same planner open loop (plan_track's checkpoint is CLoSD's)
-        "run_plan_track",
-        lambda o, w: ["run", "--method", "plan_track", "--ckpt", str(o / "closd" / "cpu" / "model.pt"),
-                      "--evaluator", str(o / "evaluator"), "--out", str(o / "run" / "plan_track")],
-        ("closd", "evaluator"), lambda o: o / "run" / "plan_track",
-        lambda o: _rollouts_hash(o / "run" / "plan_track"), _run_config, 900,
-    ),
+    _train_stage("mind", ("ema", "vae", "latent_mean", "latent_std")),
+    _run_stage("mind", 240),
+    _train_stage("pdp", ("ema",)),
+    _run_stage("pdp", 360),
+    _train_stage("uniphys", ("model", "vae", "latent_mean", "latent_std")),
+    _run_stage("uniphys", 480),
+    _train_stage("closd", ("ema",)),
+    _run_stage("closd", 900),
+    _run_stage("plan_track", 900, trained="closd"),  # the same planner, open loop
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
 
