@@ -64,6 +64,7 @@ def _run_interactive(args: argparse.Namespace) -> int:
     from harness.generate import check_caption
     from harness.method_commands import _method_options, check_sampling, default_checkpoint
     from harness.methods import load_method
+    from harness.rollout.loop import act
     from harness.sim.env import HumanoidEnv
     from harness.sim.skeleton import BODY_NAMES
     from harness.viz.rerun_log import _log_geoms
@@ -140,7 +141,7 @@ def _run_interactive(args: argparse.Namespace) -> int:
             applied, pending = pending, None
         t_act = time.perf_counter()
         with torch.inference_mode():
-            actions = np.asarray(policy.act(hist), dtype=np.float64)
+            actions = act(policy, hist, env)
         if applied is not None:
             latency = (time.perf_counter() - applied[0]) * 1000
             log.append({"caption": caption, "frame": frame, "latency_ms": round(latency, 1),

@@ -52,6 +52,7 @@ def test_every_shipped_method_loads_and_acts(name):
     """A fresh `harness run --method NAME` finds a checkpoint that loads and acts, from the
     neutral pose, with the rollout contract (the simulator's state for a policy that asks)."""
     from harness.methods import load_method, trained_method
+    from harness.rollout.loop import act
     from harness.sim.env import HumanoidEnv
 
     path = SHIPPED / trained_method(name) / "cpu" / "model.pt"
@@ -62,6 +63,5 @@ def test_every_shipped_method_loads_and_acts(name):
     state = env.reset()
     hist = np.repeat(state[:, None], policy.history, 1)
     policy.begin(["a person waves with the right hand"], state, 0)
-    extra = (env.qpos, env.qvel) if getattr(policy, "needs_sim_state", False) else ()
-    actions = policy.act(hist, *extra)
+    actions = act(policy, hist, env)
     assert actions.shape[0] == 1 and actions.shape[-1] == 69 and np.isfinite(actions).all()

@@ -56,6 +56,15 @@ def _batch_seed(seed: int, group: str, batch: int) -> int:
     return int(np.random.SeedSequence([seed, len(group), batch]).generate_state(1)[0])
 
 
+def act(policy: Policy, hist: np.ndarray, env: HumanoidEnv) -> np.ndarray:
+    """One policy call under the rollout contract: ``hist`` (B, h, 358) states, and for a policy
+    with ``needs_sim_state`` (a tracker-based method) also ``env``'s qpos (B, 76) and qvel
+    (B, 75); returns its actions as float64 (B, chunk, 69)."""
+    if getattr(policy, "needs_sim_state", False):
+        return np.asarray(policy.act(hist, env.qpos, env.qvel), dtype=np.float64)
+    return np.asarray(policy.act(hist), dtype=np.float64)
+
+
 def rollout(
     policy: Policy, reps: list[list[Item]], batch: int = 64, seed: int = 0, group: str = "main",
     progress: bool = True, nthread: int = 0,
@@ -81,7 +90,6 @@ def rollout(
         disable=not progress,
     )
     h, chunk = int(policy.history), int(policy.chunk)
-    sim_state = bool(getattr(policy, "needs_sim_state", False))
     for b, lo in enumerate(range(0, len(order), batch)):
         ids = order[lo : lo + batch]
         part = [jobs[j][2] for j in ids]
@@ -117,10 +125,7 @@ def rollout(
                         texts[k] = pending[k].pop(0)[1]
                         switched[k].append((t - 1, texts[k]))
                     policy.change_text(list(texts), due)
-                if sim_state:  # a tracker-based method reads the simulator's state too
-                    actions = np.asarray(policy.act(hist, env.qpos, env.qvel), dtype=np.float64)
-                else:
-                    actions = np.asarray(policy.act(hist), dtype=np.float64)
+                actions = act(policy, hist, env)
                 if actions.shape != (n, chunk, ACTION_DIM):
                     raise ValueError(
                         f"policy returned actions of shape {actions.shape}, expected {(n, chunk, ACTION_DIM)}"
