@@ -81,36 +81,47 @@ def _closd_policy(name: str, loop: str):
     return ClosdPolicy(cfg, Planner(cfg, backbone.width), mean, np.full_like(mean, 0.02), backbone, loop)
 
 
+def _mind_policy(name: str):
+    cfg = load(MINDConfig, config_path("mind", name))
+    torch.manual_seed(0)
+    backbone = load_backbone("minilm")
+    model = MINDModel(cfg, backbone.width)
+    vae = IntentVAE(cfg.latent_dim, cfg.downsample, cfg.vae_width, cfg.vae_blocks).eval()
+    stats = {
+        "state_mean": np.zeros(358),
+        "state_std": np.ones(358),
+        "action_min": -np.ones(69),
+        "action_max": np.ones(69),
+    }
+    return MINDPolicy(cfg, model, vae, Normalizer.from_stats(stats), torch.zeros(cfg.latent_dim),
+                      torch.ones(cfg.latent_dim), TokenCache(backbone))  # fmt: skip
+
+
+BUILDERS = {
+    "mind": _mind_policy,
+    "pdp": _pdp_policy,
+    "uniphys": lambda name: _uniphys_policy(name, "pyramid"),
+    "uniphys_full": lambda name: _uniphys_policy(name, "full"),
+    "closd": lambda name: _closd_policy(name, "closed"),
+    "plan_track": lambda name: _closd_policy(name, "open"),
+}
+
+
 def _policy(name: str, method: str = "mind"):
-    if method in ("closd", "plan_track"):
-        key = (method, name)
-        if key not in _CACHE:
-            _CACHE[key] = _closd_policy(name, "closed" if method == "closd" else "open")
-        return _CACHE[key]
-    if method.startswith("uniphys"):
-        key = (method, name)
-        if key not in _CACHE:
-            _CACHE[key] = _uniphys_policy(name, "full" if method.endswith("full") else "pyramid")
-        return _CACHE[key]
-    if method == "pdp":
-        if ("pdp", name) not in _CACHE:
-            _CACHE[("pdp", name)] = _pdp_policy(name)
-        return _CACHE[("pdp", name)]
-    if name not in _CACHE:
-        cfg = load(MINDConfig, config_path("mind", name))
-        torch.manual_seed(0)
-        backbone = load_backbone("minilm")
-        model = MINDModel(cfg, backbone.width)
-        vae = IntentVAE(cfg.latent_dim, cfg.downsample, cfg.vae_width, cfg.vae_blocks).eval()
-        stats = {
-            "state_mean": np.zeros(358),
-            "state_std": np.ones(358),
-            "action_min": -np.ones(69),
-            "action_max": np.ones(69),
-        }
-        _CACHE[name] = MINDPolicy(cfg, model, vae, Normalizer.from_stats(stats), torch.zeros(cfg.latent_dim),
-                                  torch.ones(cfg.latent_dim), TokenCache(backbone))  # fmt: skip
-    return _CACHE[name]
+    """The benchmark's policy of ``method`` with config ``name``, built once per session."""
+    if (method, name) not in _CACHE:
+        _CACHE[(method, name)] = BUILDERS[method](name)
+    return _CACHE[(method, name)]
+
+
+def _record_latency(benchmark, steps: int) -> None:
+    """Per control step figures of a benchmark whose call covers ``steps`` control steps."""
+    if benchmark.stats is None:  # --benchmark-disable: the call ran once as a smoke test, unmeasured
+        return
+    per_step = benchmark.stats["mean"] / steps
+    benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
+    benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
+    benchmark.extra_info["torch_threads"] = 1
 
 
 @pytest.mark.parametrize("batch", [1, 32])
@@ -135,11 +146,7 @@ def test_policy_latency(benchmark, method, config, batch):
                     policy.act(hist, qpos, qvel)
 
             benchmark.pedantic(one_plan, rounds=2, warmup_rounds=0)
-            if benchmark.stats is not None:
-                per_step = benchmark.stats["mean"] / steps
-                benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
-                benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
-            return
+            return _record_latency(benchmark, steps)
         if method.startswith("uniphys"):
             # one chunk of `horizon` control steps: the plan, then the decodes that follow it
             for _ in range(policy.cfg.warmup_steps):
@@ -147,18 +154,9 @@ def test_policy_latency(benchmark, method, config, batch):
             steps = policy.cfg.horizon
             benchmark.pedantic(lambda: [policy.act(hist) for _ in range(steps)], rounds=2 if config == "paper" else 5,
                                warmup_rounds=1)  # fmt: skip
-            if benchmark.stats is not None:
-                per_step = benchmark.stats["mean"] / steps
-                benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
-                benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
-            return
+            return _record_latency(benchmark, steps)
         benchmark.pedantic(lambda: policy.act(hist), rounds=5 if config == "paper" else 20, warmup_rounds=1)
-    if benchmark.stats is None:  # --benchmark-disable: the call ran once as a smoke test, unmeasured
-        return
-    per_step = benchmark.stats["mean"] / policy.chunk
-    benchmark.extra_info["latency_ms_per_control_step"] = per_step * 1000
-    benchmark.extra_info["control_steps_per_second"] = 1.0 / per_step
-    benchmark.extra_info["torch_threads"] = 1
+    _record_latency(benchmark, policy.chunk)
 
 
 @pytest.mark.parametrize("batch", [1, 32])
