@@ -62,7 +62,8 @@ def run_eval(rollouts, evaluator=None, out=None, seed: int = 0, progress: bool =
     rs = load_rollouts(rollouts)
     prov = provenance({"rollouts": str(rollouts), "evaluator": str(evaluator) if evaluator else None},
                       rs.manifest.get("data_hash"), seed)  # fmt: skip
-    summary: dict = {"method": rs.manifest.get("method", "unknown"), "rollouts": str(rollouts)}
+    method = rs.manifest.get("method", "unknown")
+    summary: dict = {"method": method, "label": rs.manifest.get("label", method), "rollouts": str(rollouts)}
     protocol = protocol or rs.manifest.get("protocol")
     if protocol:
         summary["protocol"] = protocol
@@ -90,7 +91,7 @@ def run_eval(rollouts, evaluator=None, out=None, seed: int = 0, progress: bool =
     summary["provenance"] = prov
     out = Path(out or rollouts)
     write_json_atomic(out / "summary.json", summary)
-    write_text_atomic(out / "metrics.md", markdown(summary["method"], summary))
+    write_text_atomic(out / "metrics.md", markdown(summary["label"], summary))
     return summary
 
 

@@ -146,7 +146,7 @@ def _run_generate(opts: GenerateOptions) -> dict:
     from evaluators.evaluator import Evaluator
     from evaluators.judge import Judge
     from harness.method_commands import check_sampling, default_checkpoint, default_evaluator
-    from harness.methods import load_method
+    from harness.methods import load_method, method_label
     from harness.provenance import provenance
     from harness.rollout.loop import Item, rollout
     from harness.rollout.replay import log_rollout_set
@@ -187,9 +187,10 @@ def _run_generate(opts: GenerateOptions) -> dict:
         policy, [items] * opts.reps, batch=opts.batch, seed=opts.seed, group="main", progress=opts.progress
     )
     out = Path(opts.out)
-    write_rollouts(out, rolls, {"method": opts.method, "checkpoint": str(ckpt), "generated": True,
-                                "config": policy.checkpoint.get("config"), "data_hash": policy.checkpoint.get("data_hash"),
-                                "sampling": dict(policy.options), "provenance": prov})  # fmt: skip
+    write_rollouts(out, rolls, {"method": opts.method, "label": method_label(opts.method), "checkpoint": str(ckpt),
+                                "generated": True, "config": policy.checkpoint.get("config"),
+                                "data_hash": policy.checkpoint.get("data_hash"), "sampling": dict(policy.options),
+                                "provenance": prov})  # fmt: skip
     judge = None
     if ev_dir is not None:
         judge = Judge(Evaluator.load(ev_dir))

@@ -255,7 +255,7 @@ def run_method(opts: RunOptions) -> dict:
 def _run_method(opts: RunOptions) -> dict:
     from evaluators.commands import run_eval
     from evaluators.evaluator import Evaluator
-    from harness.methods import load_method
+    from harness.methods import load_method, method_label
     from harness.provenance import provenance
     from harness.rollout.loop import caption_draws, rollout
     from harness.rollout.replay import log_rollout_set
@@ -309,7 +309,7 @@ def _run_method(opts: RunOptions) -> dict:
                          progress=opts.progress)  # fmt: skip
     out_dir = opts.out_dir
     write_rollouts(out_dir, rolls, {
-        "method": method, "checkpoint": str(ckpt_path), "config": policy.checkpoint.get("config"),
+        "method": method, "label": method_label(method), "checkpoint": str(ckpt_path), "config": policy.checkpoint.get("config"),
         "data_hash": policy.checkpoint.get("data_hash"), "sampling": dict(policy.options), "provenance": prov,
         "split": opts.split, "protocol": protocol.to_dict(),
     })  # fmt: skip

@@ -80,6 +80,7 @@ class Policy(Protocol):
 
 class Method(Protocol):
     name: str
+    label: str  # what summaries and tables call it, e.g. "CLoSD (ID tracker)"; optional (the name)
     config_class: type
     sampling_options: tuple[SamplingOption, ...]
 
@@ -109,6 +110,11 @@ def trained_method(name: str) -> str:
     """The method whose training ``name`` rolls out: its own, or the one it names as
     ``checkpoint_method`` (plan_track rolls out the CLoSD planner)."""
     return getattr(load_method(name), "checkpoint_method", name)
+
+
+def method_label(name: str) -> str:
+    """What summaries and tables call method ``name``: its ``label``, or its name."""
+    return getattr(load_method(name), "label", name)
 
 
 def method_help() -> str:

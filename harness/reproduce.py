@@ -95,9 +95,10 @@ class Stage:
     config: Callable[[list[str]], dict]
     estimate_s: float
     summary_name: str = "summary.json"
+    summary_at: Callable[[Path], Path] | None = None  # where the summary is, when not OUTPUT/summary_name
 
     def summary(self, out: Path) -> Path:
-        return self.output(out) / self.summary_name
+        return self.summary_at(out) if self.summary_at else self.output(out) / self.summary_name
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -153,6 +154,22 @@ def _run_config(argv: list[str]) -> dict:
 
 def _no_config(argv: list[str]) -> dict:
     return {}
+
+
+def _tables_config(argv: list[str]) -> dict:
+    from harness.sweep import sweep_path
+
+    args = _parse(argv)  # the sweep file by its content: editing a cell or profile runs the stage again
+    return {"sweep_file": _sha256_files([sweep_path(args.file)]), "profile": args.profile}
+
+
+def _tables_hash(out: Path) -> str:
+    return _sha256_files(sorted(p for p in (out / "tables").glob("*/*") if p.suffix in (".md", ".csv")))
+
+
+def _tables_summary(out: Path) -> Path:
+    made = sorted((out / "tables").glob("*/comparison.json"))  # one profile per pipeline directory
+    return made[0] if made else out / "tables" / "cpu" / "comparison.json"
 
 
 def _train_stage(method: str, weights: tuple[str, ...], estimate_s: float = 1800) -> Stage:
@@ -212,34 +229,46 @@ STAGES: tuple[Stage, ...] = (
     _train_stage("closd", ("ema",)),
     _run_stage("closd", 900),
     _run_stage("plan_track", 900, trained="closd"),  # the same planner, open loop
+    # the paper's comparison tables, from the stages above: `harness sweep --reuse` adopts each
+    # training and run that is exactly the comparison sweep's cell (its cpu profile is the
+    # default pipeline), so only the Phys-GT row's physics (seconds) is computed here
+    Stage(
+        "tables",
+        lambda o, w: ["sweep", "comparison", "--data", str(o / "physgt"), "--evaluator", str(o / "evaluator"),
+                      "--cache", str(o / "sweeps"), "--out", str(o / "tables"), "--reuse", str(o), "--tables"],
+        ("physgt", "evaluator", "mind", "run_mind", "pdp", "run_pdp", "uniphys", "run_uniphys", "closd",
+         "run_closd", "run_plan_track"),
+        lambda o: o / "tables", _tables_hash, _tables_config, 60, summary_at=_tables_summary,
+    ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
 
-#: ``smoke``: tiny sizes that take the pipeline end to end in minutes, for checking the
-#: machinery (tests, CI); its numbers mean nothing. Extra arguments per stage.
-PROFILES: dict[str, dict[str, list[str]]] = {
-    "default": {},
-    "smoke": {
+
+def _smoke() -> dict[str, list[str]]:
+    """The ``smoke`` profile's extra arguments per stage: tiny data, and the trainings and runs
+    of the comparison sweep's own ``smoke`` profile (one definition, so that the tables stage
+    adopts them as it adopts the default pipeline's on the ``cpu`` profile)."""
+    from harness.sweep import read_sweep
+
+    prof = read_sweep("comparison").profile("smoke")
+    extra = {
         # three source clips per family: two mirrored clips in each of train, val and test
         "motions": ["--clips", "87"],
         "physgt": ["--noisy", "0", "--no-retries"],
         "evaluator": ["--set", "epochs=1", "--set", "batch=16", "--reps", "2"],
-        "mind": ["--set", "vae_iters=10", "--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5",
-                 "--set", "batch=8", "--set", "vae_batch=8"],
-        "run_mind": ["--reps", "1", "--batch", "64"],
-        "pdp": ["--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5", "--set", "batch=8",
-                "--set", "width=32", "--set", "dec_layers=1", "--set", "enc_layers=1"],
-        "run_pdp": ["--reps", "1", "--batch", "64"],
-        "uniphys": ["--set", "iters=10", "--set", "vae_iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5",
-                    "--set", "batch=8", "--set", "width=32", "--set", "layers=1", "--set", "heads=2", "--set", "ffn=64",
-                    "--set", "vae_width=32", "--set", "vae_layers=1", "--set", "vae_batch=32"],
-        "run_uniphys": ["--reps", "1", "--batch", "64"],
-        "closd": ["--set", "iters=10", "--set", "warmup=2", "--set", "checkpoint_every=5", "--set", "batch=8",
-                  "--set", "width=32", "--set", "layers=1", "--set", "heads=2", "--set", "ffn=64"],
-        "run_closd": ["--reps", "1", "--batch", "64"],
-        "run_plan_track": ["--reps", "1", "--batch", "64"],
-    },
-}  # fmt: skip
+        "tables": ["--profile", "smoke"],
+    }
+    for method, sets in prof.get("set", {}).items():
+        extra[method] = [a for k, v in sets.items() for a in ("--set", f"{k}={json.dumps(v)}")]
+    for stage in STAGES:
+        if stage.name.startswith("run_"):
+            extra[stage.name] = [str(a) for a in prof.get("run", [])]
+    return extra
+
+
+#: ``smoke``: tiny sizes that take the pipeline end to end in minutes, for checking the
+#: machinery (tests, CI); its numbers mean nothing. Extra arguments per stage.
+PROFILES: dict[str, dict[str, list[str]]] = {"default": {}, "smoke": _smoke()}
 
 
 def _key(stage: Stage, argv: list[str], out: Path, inputs: dict[str, str]) -> str:

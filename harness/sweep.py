@@ -36,6 +36,7 @@ from harness.cli_args import positive_int
 from harness.io import sha256_file, write_json_atomic
 
 PROFILES = ("smoke", "cpu", "paper")
+SWEEPS_DIR = Path(__file__).resolve().parents[1] / "configs" / "sweeps"
 
 
 @dataclass(frozen=True)
@@ -63,8 +64,20 @@ class Sweep:
         return self.profiles[name]
 
 
-def read_sweep(path: str | Path) -> Sweep:
+def sweep_path(path: str | Path) -> Path:
+    """``path`` itself, or for a bare name (``comparison``) the project's sweep file of that name."""
     path = Path(path)
+    named = SWEEPS_DIR / f"{path}.toml"
+    if path.exists() or path.suffix or len(path.parts) != 1 or not named.is_file():
+        return path
+    try:  # as the project names it, when run from its checkout (summaries record the path)
+        return named.relative_to(Path.cwd().resolve())
+    except ValueError:
+        return named
+
+
+def read_sweep(path: str | Path) -> Sweep:
+    path = sweep_path(path)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -259,12 +272,24 @@ def _done(job: Job) -> bool:
 def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt", evaluator: str = "runs/evaluator",
               cache: str = "runs/sweeps", out: str = "results/tables", seeds: list[int] | None = None,
               only: list[str] | None = None, jobs: int = 1, dry_run: bool = False, force: bool = False,
-              progress: bool = True, executor=None, ray_address: str | None = None) -> dict:  # fmt: skip
+              progress: bool = True, executor=None, ray_address: str | None = None, reuse: str | None = None,
+              tables: bool = False) -> dict:  # fmt: skip
     sweep = read_sweep(path)
     cache_dir, ev_dir = Path(cache), Path(evaluator)
     if not (ev_dir / "evaluator.pt").is_file():
         raise ValueError(f"--evaluator {ev_dir}: no evaluator.pt (train one with `harness train-evaluator`)")
     planned = plan(sweep, profile, Path(data), ev_dir, cache_dir, seeds, only)
+    adopt: dict[str, str] = {}  # job key -> the reproduce stage it is (--reuse)
+    reuse_from = None
+    if reuse and not force:
+        from harness.data.episodes import load_dataset
+        from harness.sweep_reuse import Reuse, adoptable
+
+        reuse_from = Reuse(reuse)
+        prof = sweep.profile(profile)
+        configs = {j.key: resolved_config(j.cell, prof, j.seed) for j in planned if j.kind == "train"}
+        adopt = adoptable(planned, reuse_from, configs, load_dataset(data).data_hash,
+                          sha256_file(ev_dir / "evaluator.pt")[:16], _done)  # fmt: skip
     if executor == "ray":
         executor = RayExecutor(ray_address, progress)
     elif executor in (None, "local"):
@@ -272,13 +297,20 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
     t0 = time.perf_counter()
     todo = [j for j in planned if force or not _done(j)]
     for j in planned:
-        state = "to do" if j in todo else "cached"
+        state = "cached" if j not in todo else "to do"
+        if j.key in adopt:
+            state = f"adopt {reuse_from.source(adopt[j.key])}"
         print(
             f"[sweep {sweep.name}/{profile}] {j.cell.name} seed {j.seed} {j.kind}: {state} ({j.out})",
             flush=True,
         )
     if dry_run:
-        return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "todo": len(todo)}
+        return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "todo": len(todo) - len(adopt),
+                "adopt": len(adopt)}  # fmt: skip
+    for j in todo:
+        if j.key in adopt:
+            reuse_from.adopt(adopt[j.key], j.out, j.key, list(j.argv))
+    todo = [j for j in todo if j.key not in adopt]
     for stage in ("physgt", "train", "run"):  # runs need their trainings
         batch = [j for j in todo if j.kind == stage]
         for j in batch:
@@ -305,6 +337,9 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
             summary["sweep"] = {"file": str(sweep.path), "name": sweep.name, "profile": profile, "cell": j.cell.name,
                                 "label": j.cell.label, "seed": j.seed, "key": j.key,
                                 "evaluator_hash": sha256_file(ev_dir / "evaluator.pt")[:16]}  # fmt: skip
+            source = json.loads((j.out / "sweep_key.json").read_text()).get("adopted_from")
+            if source:
+                summary["sweep"]["adopted_from"] = source
             if j.kind == "physgt":
                 from evaluators.evaluator import Evaluator
 
@@ -317,16 +352,33 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
                 summary["physgt_val"] = json.loads((ev_dir / "summary.json").read_text())["val"]
             write_json_atomic(dest, summary)
             written.append(str(dest))
-    return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "ran": len(todo), "summaries": written,
-            "wall_seconds": time.perf_counter() - t0}  # fmt: skip
+    made = []
+    if tables:
+        from harness.tables import make_tables
+
+        made = [str(p) for p in make_tables([str(sweep.path)], profile, out)]
+    result = {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "ran": len(todo),
+              "adopted": {k: str(reuse_from.source(v)) for k, v in adopt.items()}, "summaries": written, "tables": made,
+              "wall_seconds": round(time.perf_counter() - t0, 1)}  # fmt: skip
+    # what this call did, beside the cells and tables it wrote
+    from harness.data.episodes import load_dataset
+    from harness.provenance import provenance
+
+    config = {"file": str(sweep.path), "profile": profile, "reuse": reuse, "seeds": seeds, "only": only}
+    write_json_atomic(Path(out) / profile / f"{sweep.name}.json",
+                      {**result, "provenance": provenance(config, load_dataset(data).data_hash)})  # fmt: skip
+    return result
 
 
 def _main(args: argparse.Namespace) -> int:
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else None
     only = args.only.split(",") if args.only else None
     r = run_sweep(args.file, args.profile, args.data, args.evaluator, args.cache, args.out, seeds, only, args.jobs,
-                  args.dry_run, args.force, not args.quiet, args.executor, args.ray_address)  # fmt: skip
-    print(json.dumps({k: v for k, v in r.items() if k != "summaries"}, indent=2))
+                  args.dry_run, args.force, not args.quiet, args.executor, args.ray_address, args.reuse,
+                  args.tables)  # fmt: skip
+    print(json.dumps({k: v for k, v in r.items() if k not in ("summaries", "tables", "adopted")}, indent=2))
+    for path in r.get("tables", []):
+        print(path)
     return 0
 
 
@@ -339,7 +391,7 @@ def add_parser(sub) -> None:
         "shared by every sweep file), and write each run's summary to OUT/PROFILE/SWEEP/CELL_seedS.json "
         "for `harness tables`.",
     )
-    p.add_argument("file", metavar="FILE", help="sweep file (configs/sweeps/*.toml)")
+    p.add_argument("file", metavar="FILE", help="sweep file, or the name of one of configs/sweeps/*.toml")
     p.add_argument("--profile", default="cpu", choices=PROFILES, help="smoke | cpu | paper (default cpu)")
     p.add_argument("--only", metavar="C1,C2", help="only these cells")
     p.add_argument("--seeds", metavar="S1,S2", help="training seeds (default: the profile's)")
@@ -364,6 +416,14 @@ def add_parser(sub) -> None:
     )  # fmt: skip
     p.add_argument(
         "--ray-address", metavar="ADDR", help="Ray cluster to connect to (default RAY_ADDRESS, else local)"
+    )
+    p.add_argument(
+        "--reuse", metavar="RUNS",
+        help="a `harness reproduce` output: adopt its trainings and runs where they are exactly this sweep's "
+        "jobs (same config, data, evaluator, options), instead of running them again",
+    )  # fmt: skip
+    p.add_argument(
+        "--tables", action="store_true", help="then write the sweep's tables (as `harness tables`)"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_main)

@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from harness.io import write_text_atomic
+from harness.sweep import SWEEPS_DIR
 
-PAPER_VALUES = Path(__file__).resolve().parents[1] / "configs" / "sweeps" / "paper_values.csv"
+PAPER_VALUES = SWEEPS_DIR / "paper_values.csv"
 DOWN, UP, NEAR = "↓", "↑", "→"
 
 # metric key -> (column title, direction, where in a summary)

@@ -95,6 +95,11 @@ def test_closed_and_open_loops_with_the_tracker(trained):
             out.append(p.plans[1])
         plans[cls.name] = out
     assert np.allclose(*plans["plan_track"]) and not np.allclose(*plans["closd"])
+    # what summaries, metrics.md and tables call the two rows
+    from harness.methods import method_label
+
+    assert method_label("closd") == "CLoSD (ID tracker)"
+    assert method_label("plan_track") == "plan-then-track (Kimodo++ analogue)"
 
 
 def test_bad_input(collected, trained, tmp_path):
@@ -109,6 +114,18 @@ def test_bad_input(collected, trained, tmp_path):
 
     with pytest.raises(ck.CheckpointError, match="a checkpoint of method 'closd'"):
         MIND.load(trained)
+    # the tracker's gain set at rollout (chosen on val): fields by name, unknown ones refused
+    for bad, why in (
+        ('{"nope": 1}', "unknown id_tracker config field"),
+        ("mu=0.7", "not JSON"),
+        ("[1]", "JSON object"),
+    ):
+        with pytest.raises(ValueError, match=why):
+            CLoSD.load(trained, tracker=bad)
+    policy = CLoSD.load(trained, tracker='{"mu": 0.7}')
+    policy.begin(["a person walks"], np.zeros((1, 358)), 0)
+    assert policy.options["tracker"] == '{"mu": 0.7}' and policy.experts[0].cfg.mu == 0.7
+    assert CLoSD.load(trained).options["tracker"] == "{}"
 
 
 def test_kinematic_states_of_a_tracked_episode_match_its_simulated_ones(collected):

@@ -180,7 +180,7 @@ def test_a_failed_episode_is_rolled_out_again_from_the_start_with_the_next_retry
 
 def test_a_rewind_goes_on_from_a_checkpoint_before_the_failure_as_one_continuous_rollout(model):
     from harness.expert.base import load_expert
-    from harness.expert.collect import _noise_seed
+    from harness.expert.collect import _noise_seed, one_blas_thread
     from harness.expert.reference import Reference
     from harness.sim.env import HumanoidEnv
 
@@ -206,9 +206,10 @@ def test_a_rewind_goes_on_from_a_checkpoint_before_the_failure_as_one_continuous
     noise = 0.01 * np.random.default_rng(_noise_seed(cfg, eid)).standard_normal((ref.num_frames - 1, 69))
     states = [env.set_state(ref.qpos[:1], ref.qvel[:1])[0]]
     actions = []
-    for k in range(ref.num_frames - 1):
-        actions.append(experts[int(k >= at)].act(ref, k, env.qpos[0], env.qvel[0]))
-        states.append(env.step(np.clip(actions[-1] + noise[k], -np.pi, np.pi)[None]).states[0])
+    with one_blas_thread():  # as the tracker computes, whatever this process's BLAS threads
+        for k in range(ref.num_frames - 1):
+            actions.append(experts[int(k >= at)].act(ref, k, env.qpos[0], env.qvel[0]))
+            states.append(env.step(np.clip(actions[-1] + noise[k], -np.pi, np.pi)[None]).states[0])
     np.testing.assert_array_equal(ep.states, np.asarray(states[:-1], np.float32))
     np.testing.assert_array_equal(ep.actions, np.asarray(actions, np.float32))
     # a collect config without rewinds writes the manifest it wrote before they existed

@@ -371,6 +371,7 @@ def test_harness_run_end_to_end(data, trained, tmp_path, capsys):
     assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["method"] == "mind" and summary["comparable"] is True
+    assert summary["label"] == "MIND" and (out / "metrics.md").read_text().startswith("# MIND\n")
     for key in ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality"):
         assert set(summary["metrics"][key]) == {"mean", "ci"}, key
     assert summary["metrics"]["pairs_per_rep"] == 40 and summary["rollouts"] == 80

@@ -77,7 +77,12 @@ def test_smoke_pipeline_end_to_end_second_call_is_a_no_op(tmp_path):
     first = _hashes(out)
     assert set(first) == set(rp.NAMES)
     summary = json.loads((out / "run" / "mind" / "summary.json").read_text())
-    assert summary["protocol"]["reps"] == 1 and "top3" in summary["metrics"]
+    assert summary["protocol"]["reps"] == 2 and "top3" in summary["metrics"]
+    # the tables stage adopts every training and run (the smoke profile is the comparison
+    # sweep's): only the Phys-GT row's physics is computed
+    tables = json.loads((out / "tables" / "smoke" / "comparison.json").read_text())
+    assert tables["ran"] == 1 and len(tables["adopted"]) == 9
+    assert "| MIND |" in (out / "tables" / "smoke" / "comparison.md").read_text()
     t0 = time.perf_counter()
     log = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     assert time.perf_counter() - t0 < 60

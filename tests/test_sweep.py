@@ -111,3 +111,42 @@ def test_a_row_of_another_evaluator_is_refused(ready, tmp_path):
     victim.write_text(json.dumps(summary))
     assert main(["tables", f"{SWEEPS}/comparison.toml", "--profile", "smoke", "--cells", str(cells)]) == 0
     assert "refused: data / evaluator hash" in (cells / "smoke" / "comparison.md").read_text()
+
+
+def test_reuse_adopts_the_pipeline_stages_that_are_exactly_a_cells_jobs(ready, tmp_path, capsys):
+    from harness import reproduce as rp
+
+    runs = tmp_path / "runs"  # a reproduce output: its data and evaluator given, MIND's two stages run
+    shutil.copytree(ready / "physgt", runs / "physgt")
+    shutil.copytree(ready / "evaluator", runs / "evaluator")
+    stages = {s.name: s for s in rp.STAGES}
+    given = {n: {"key": "given", "output_hash": stages[n].output_hash(runs), "inputs": {}, "command": "given"}
+             for n in ("physgt", "evaluator")}  # fmt: skip
+    (runs / rp.RECORD).write_text(json.dumps({"profile": "smoke", "stages": given}))
+    rp.reproduce(runs, workers=1, start="mind", until="run_mind", progress=False, profile="smoke")
+    args = ["--profile", "smoke", "--data", str(runs / "physgt"), "--evaluator", str(runs / "evaluator"),
+            "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "tables"), "--quiet", "--reuse", str(runs)]  # fmt: skip
+    capsys.readouterr()
+    assert main(["sweep", "mind_ablation", *args, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    # R6 is the pipeline's MIND; R5 (no IIP) is another config, and seed 1 another training
+    assert f"R6 seed 0 train: adopt {runs / 'mind' / 'cpu'}" in out
+    assert f"R6 seed 0 run: adopt {runs / 'run' / 'mind'}" in out
+    assert "R5 seed 0 train: to do" in out and "R5 seed 0 run: to do" in out
+    assert main(["sweep", "mind_ablation", *args, "--dry-run", "--only", "R6", "--seeds", "1"]) == 0
+    assert "R6 seed 1 train: to do" in capsys.readouterr().out
+    assert not (tmp_path / "cache").exists()  # a dry run adopts nothing
+    assert main(["sweep", "comparison", *args, "--only", "physgt,mind", "--tables"]) == 0
+    made = tmp_path / "tables" / "smoke"
+    cell = json.loads((made / "comparison" / "mind_seed0.json").read_text())
+    source = json.loads((runs / "run" / "mind" / "summary.json").read_text())
+    assert cell["metrics"] == source["metrics"] and cell["sweep"]["adopted_from"] == str(
+        runs / "run" / "mind"
+    )
+    call = json.loads((made / "comparison.json").read_text())
+    assert call["ran"] == 1 and len(call["adopted"]) == 2  # only the Phys-GT row's physics ran
+    assert "| MIND |" in (made / "comparison.md").read_text()
+    # adopted entries are cache entries like any other: a second call runs nothing
+    capsys.readouterr()
+    assert main(["sweep", "comparison", *args, "--only", "physgt,mind"]) == 0
+    assert capsys.readouterr().out.count(": cached") == 3

@@ -117,6 +117,16 @@ def _noise_seed(cfg: CollectConfig, episode_id: str) -> int:
     return int.from_bytes(hashlib.sha256(f"{cfg.seed}|{episode_id}".encode()).digest()[:8], "little")
 
 
+def one_blas_thread():
+    """Context: BLAS and OpenMP on one thread, whatever the process was started with.
+
+    The expert's least squares go through numpy's BLAS, whose sums (and so the episodes'
+    last bits and the data hash) depend on its thread count; a Ray actor, a local worker
+    and a test's own rollout would otherwise each start with their own.
+    """
+    return threadpool_limits(1)
+
+
 class Tracker:
     """One worker's simulator and expert; tracks clips episode by episode."""
 
@@ -141,11 +151,7 @@ class Tracker:
     def run(
         self, clip: MotionClip, episode_id: str, noisy: bool, dagger: bool = False
     ) -> tuple[Episode, float, float, float]:
-        # One BLAS thread, whatever the process was started with: the expert's least squares
-        # go through numpy's BLAS, whose sums (and so the episodes' last bits and the data
-        # hash) depend on its thread count, and a Ray actor, a local worker and this process
-        # would otherwise each start with their own.
-        with threadpool_limits(1):
+        with one_blas_thread():
             return self._run(clip, episode_id, noisy, dagger)
 
     def _run(

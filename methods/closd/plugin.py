@@ -3,6 +3,8 @@ plugins: one trained planner (``harness train --method closd``), two loops."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
 from pathlib import Path
 
 from harness.methods import SamplingOption
@@ -18,6 +20,8 @@ class CLoSD:
     sampling_options = (
         SamplingOption("guidance", float, "the planner's classifier-free guidance scale (default: the config's, 5)",
                        "W", 0.0),
+        SamplingOption("tracker", str, "the tracking expert's one gain set, as JSON fields over its defaults, "
+                       "e.g. '{\"mu\": 0.7}' (default: the config's expert_config)", "JSON"),
     )  # fmt: skip
 
     @classmethod
@@ -28,19 +32,40 @@ class CLoSD:
         return train(data, cfg, out, progress, provenance, stop_after)
 
     @classmethod
-    def load(cls, checkpoint: str | Path, guidance: float | None = None):
+    def load(cls, checkpoint: str | Path, guidance: float | None = None, tracker: str | None = None):
         from harness.text import load_backbone
         from methods.closd.model import Planner
         from methods.closd.policy import ClosdPolicy
 
         ckpt = read_final(checkpoint, "closd")
         cfg = ClosdConfig(**ckpt["config"])
+        if tracker is not None:  # a gain set chosen at rollout (on val), the planner unchanged
+            cfg = replace(cfg, expert_config=_gain_set(tracker, cfg.expert))
         planner = Planner(cfg, ckpt["text_width"])
         planner.load_state_dict(ckpt["ema"])
         policy = ClosdPolicy(cfg, planner, ckpt["frame_mean"], ckpt["frame_std"], load_backbone(cfg.text_encoder),
                              cls.loop, guidance)  # fmt: skip
         policy.checkpoint = ckpt
         return policy
+
+
+def _gain_set(text: str, expert: str) -> dict:
+    from harness.expert.base import load_expert
+    from harness.sim.model import build_model
+
+    try:
+        gains = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--tracker {text!r}: not JSON ({err})") from None
+    if not isinstance(gains, dict):
+        raise ValueError(
+            f"--tracker {text!r}: a JSON object of the expert's config fields, e.g. '{{\"mu\": 0.7}}'"
+        )
+    try:
+        load_expert(expert, build_model(), gains)  # unknown fields and bad values fail here, by name
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"--tracker {text!r}: {err}") from None
+    return gains
 
 
 class PlanTrack(CLoSD):

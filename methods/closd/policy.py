@@ -15,6 +15,8 @@ states: the rollout loop owns the simulator, as for every method.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import torch
 
@@ -53,7 +55,8 @@ class ClosdPolicy:
 
     @property
     def options(self) -> dict:
-        return {"loop": self.loop, "guidance": self.guidance}
+        return {"loop": self.loop, "guidance": self.guidance,
+                "tracker": json.dumps(self.expert_config, sort_keys=True)}  # fmt: skip
 
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)

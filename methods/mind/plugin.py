@@ -20,6 +20,7 @@ def read_checkpoint(path: str | Path, method: str = "mind") -> dict:
 
 class MIND:
     name = "mind"
+    label = "MIND"
     config_class = MINDConfig
     sampling_options = (
         SamplingOption("guidance", float, "classifier-free guidance scale of HIP, IIP and ADiT (default: the "

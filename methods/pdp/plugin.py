@@ -11,6 +11,7 @@ from methods.pdp.config import PDPConfig
 
 class PDP:
     name = "pdp"
+    label = "PDP"
     config_class = PDPConfig
     sampling_options = (
         SamplingOption("guidance", float, "classifier-free guidance scale (default: the config's, 1: conditional "

@@ -11,6 +11,7 @@ from methods.uniphys.config import UniPhysConfig
 
 class UniPhys:
     name = "uniphys"
+    label = "UniPhys"
     config_class = UniPhysConfig
     sampling_options = (
         SamplingOption("guidance", float, "classifier-free guidance scale (default: the config's, 2.5)", "W", 0.0),
