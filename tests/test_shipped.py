@@ -47,6 +47,23 @@ def test_shipped_checkpoints_come_from_the_default_collection_at_a_clean_commit(
     assert not collection["provenance"]["code_version"].endswith("-dirty")
 
 
+def test_shipped_table_cells_are_the_shipped_evaluator_on_the_default_collection():
+    """The cell summaries under results/tables/cpu (what the committed tables are made of):
+    each judged by the shipped evaluator on the default collection, made at a clean commit."""
+    from harness.io import sha256_file
+
+    root = SHIPPED.parent
+    default_hash = json.loads((root / "results" / "physgt" / "summary.json").read_text())["data_hash"]
+    ev_hash = sha256_file(EV / "evaluator.pt")[:16]
+    cells = sorted((root / "results" / "tables" / "cpu").glob("*/*_seed*.json"))
+    assert any(c.parent.name == "comparison" for c in cells)
+    for cell in cells:
+        summary = json.loads(cell.read_text())
+        assert summary["evaluator"]["data_hash"] == default_hash, cell
+        assert summary["sweep"]["evaluator_hash"] == ev_hash, cell
+        assert not summary["provenance"]["code_version"].endswith("-dirty"), cell
+
+
 @pytest.mark.parametrize("name", ["mind", "pdp", "uniphys", "closd", "plan_track"])
 def test_every_shipped_method_loads_and_acts(name):
     """A fresh `harness run --method NAME` finds a checkpoint that loads and acts, from the
