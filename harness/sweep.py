@@ -6,14 +6,16 @@ for every cell, the run's protocol, the training seeds). ``harness sweep FILE --
 
 1. resolves and validates every cell's config before anything runs;
 2. plans one training job per (cell, seed) and one run job after it;
-3. runs each through an executor (``LocalExecutor``: child processes, one torch thread each
-   when several run at once); each job's output lives in a cache directory named by its
+3. runs them through an executor as chains, a training then the runs of its checkpoint
+   (``LocalExecutor``: child processes, ``--jobs`` chains at a time with one torch thread
+   each when several run; ``RayExecutor``: one Ray task per chain); each job's output lives in a cache directory named by its
    content key (method, resolved config, data hash, seed; a run also the evaluator's hash and
    its options), shared by every sweep file, so a cell two sweeps share is trained once;
    a finished entry is skipped, an entry holding another key is refused, an interrupted
    training resumes (its own resume point);
-4. copies each finished run's ``summary.json`` to ``OUT/<profile>/<sweep>/<cell>_seed<S>.json``
-   (``results/tables`` by default, so each cell's summary can be committed as it finishes),
+4. copies each run's ``summary.json``, as soon as the run ends, to
+   ``OUT/<profile>/<sweep>/<cell>_seed<S>.json`` (``results/tables`` by default, so each
+   cell's summary can be committed as it finishes),
    which is all ``harness tables`` reads.
 """
 
@@ -217,45 +219,94 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     return jobs
 
 
+def _harness(argv, quiet: tuple[str, ...] = ()) -> list[str]:
+    return [sys.executable, "-m", "harness.cli", *argv, *quiet]
+
+
+def _chain(argvs: list, quiet: tuple[str, ...], env: dict, on_done=None) -> list[int]:
+    """Run ``argvs`` in order as harness child processes, stopping at the first that fails;
+    their exit codes (``on_done(j, rc)`` after each)."""
+    codes = []
+    for j, argv in enumerate(argvs):
+        codes.append(subprocess.run(_harness(argv, quiet), env=env).returncode)
+        if on_done:
+            on_done(j, codes[-1])
+        if codes[-1]:
+            break
+    return codes
+
+
 class LocalExecutor:
-    """Jobs as child processes on this machine, ``jobs`` at a time (one torch thread each when
-    more than one runs)."""
+    """Chains of jobs as child processes on this machine, ``jobs`` chains at a time (one
+    torch thread each when more than one runs)."""
 
     def __init__(self, jobs: int = 1, progress: bool = True):
         self.jobs, self.progress = int(jobs), progress
 
-    def run(self, argvs: list[tuple[str, ...]]) -> list[int]:
+    def run_chains(self, chains: list[list], on_done) -> list[list[int]]:
+        """Each chain's jobs in order (a training, then the runs of its checkpoint), chains
+        side by side; ``on_done(chain, job, rc)`` as each job ends."""
         env = dict(os.environ)
         if self.jobs > 1:
             env["OMP_NUM_THREADS"] = "1"
+        quiet = () if self.progress else ("--quiet",)
 
-        def one(argv):
-            cmd = [sys.executable, "-m", "harness.cli", *argv] + ([] if self.progress else ["--quiet"])
-            return subprocess.run(cmd, env=env).returncode
+        def one(c):
+            return _chain(chains[c], quiet, env, lambda j, rc: on_done(c, j, rc))
 
         with ThreadPoolExecutor(self.jobs) as pool:
-            return list(pool.map(one, argvs))
+            return list(pool.map(one, range(len(chains))))
 
 
 class RayExecutor:
-    """Jobs as child processes on the nodes of a Ray cluster, one CPU and one torch thread
-    each. Every node must see the data, evaluator and cache directories at the same paths (a
-    shared file system)."""
+    """Chains of jobs as child processes on the nodes of a Ray cluster, one task (one CPU and
+    one torch thread) per chain. Every node must see the data, evaluator and cache
+    directories at the same paths (a shared file system)."""
 
     def __init__(self, address: str | None = None, progress: bool = True):
         self.address, self.progress = address, progress
 
-    def run(self, argvs: list[tuple[str, ...]]) -> list[int]:
+    def run_chains(self, chains: list[list], on_done) -> list[list[int]]:
+        """As ``LocalExecutor.run_chains``; ``on_done`` is called here, for every job of a
+        chain, when its task ends."""
         from harness.executors import ray_session
 
-        def one(argv, quiet):
-            env = {**os.environ, "OMP_NUM_THREADS": "1"}
-            return subprocess.run([sys.executable, "-m", "harness.cli", *argv, *quiet], env=env).returncode
+        def one(argvs, quiet):
+            return _chain(argvs, quiet, {**os.environ, "OMP_NUM_THREADS": "1"})
 
         with ray_session(self.address) as ray:
             task = ray.remote(num_cpus=1)(one)
             quiet = () if self.progress else ("--quiet",)
-            return ray.get([task.remote(a, quiet) for a in argvs])
+            index = {task.remote(c, quiet): i for i, c in enumerate(chains)}
+            results: list[list[int]] = [[] for _ in chains]
+            pending = list(index)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                c = index[ready[0]]
+                results[c] = ray.get(ready[0])
+                for j, rc in enumerate(results[c]):
+                    on_done(c, j, rc)
+            return results
+
+
+def _chains(todo: list[Job]) -> list[list[Job]]:
+    """The jobs to run as chains: the Phys-GT row alone; each training followed by the runs of
+    its checkpoint (so a cell's summary lands as soon as its own run ends); a run whose
+    training is cached alone."""
+    chains: list[list[Job]] = [[j] for j in todo if j.kind == "physgt"]
+    of: dict[Path, list[Job]] = {}
+    for j in todo:
+        if j.kind == "train":
+            of[j.out] = [j]
+            chains.append(of[j.out])
+    for j in todo:
+        if j.kind == "run":
+            trained = Path(j.argv[j.argv.index("--ckpt") + 1]).parent
+            if trained in of:
+                of[trained].append(j)
+            else:
+                chains.append([j])
+    return chains
 
 
 def _done(job: Job) -> bool:
@@ -311,47 +362,55 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
         if j.key in adopt:
             reuse_from.adopt(adopt[j.key], j.out, j.key, list(j.argv))
     todo = [j for j in todo if j.key not in adopt]
-    for stage in ("physgt", "train", "run"):  # runs need their trainings
-        batch = [j for j in todo if j.kind == stage]
-        for j in batch:
-            j.out.mkdir(parents=True, exist_ok=True)
-            write_json_atomic(
-                j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": False}
-            )
-        argvs = [(*j.argv, "--out", str(j.out / "physics")) if j.kind == "physgt" else j.argv for j in batch]
-        codes = executor.run(argvs)
-        for j, rc in zip(batch, codes, strict=True):
-            if rc != 0:
-                raise ValueError(f"{sweep.name}, cell {j.cell.name} seed {j.seed}: {j.kind} failed (exit {rc}): "
-                                 f"harness {' '.join(j.argv)}")  # fmt: skip
-            if j.kind == "physgt":
-                shutil.copyfile(j.out / "physics" / "summary.json", j.out / "summary.json")
-            write_json_atomic(
-                j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": True}
-            )
-    written = []
-    for j in planned:
-        if j.kind in ("run", "physgt"):
-            dest = Path(out) / profile / sweep.name / f"{j.cell.name}_seed{j.seed}.json"
-            summary = json.loads((j.out / "summary.json").read_text())
-            summary["sweep"] = {"file": str(sweep.path), "name": sweep.name, "profile": profile, "cell": j.cell.name,
-                                "label": j.cell.label, "seed": j.seed, "key": j.key,
-                                "evaluator_hash": sha256_file(ev_dir / "evaluator.pt")[:16]}  # fmt: skip
-            source = json.loads((j.out / "sweep_key.json").read_text()).get("adopted_from")
-            if source:
-                summary["sweep"]["adopted_from"] = source
-            if j.kind == "physgt":
-                from evaluators.evaluator import Evaluator
+    ev_hash = sha256_file(ev_dir / "evaluator.pt")[:16]
 
-                ev = json.loads((ev_dir / "summary.json").read_text())
-                summary["metrics"] = ev["phys_gt_test"]
-                summary["evaluator"] = {"dir": str(ev_dir), "data_hash": Evaluator.load(ev_dir).data_hash}
-            if j.kind == "run" and summary.get("split") == "val":
-                # the val reference a ratio needs: Phys-GT's own val R-Precision under this
-                # evaluator (measured when the evaluator chose its epoch)
-                summary["physgt_val"] = json.loads((ev_dir / "summary.json").read_text())["val"]
-            write_json_atomic(dest, summary)
-            written.append(str(dest))
+    def cell_summary(j: Job) -> str:
+        """Write job ``j``'s cell summary (a run's or the Phys-GT row's) for the tables."""
+        dest = Path(out) / profile / sweep.name / f"{j.cell.name}_seed{j.seed}.json"
+        summary = json.loads((j.out / "summary.json").read_text())
+        summary["sweep"] = {"file": str(sweep.path), "name": sweep.name, "profile": profile, "cell": j.cell.name,
+                            "label": j.cell.label, "seed": j.seed, "key": j.key, "evaluator_hash": ev_hash}  # fmt: skip
+        source = json.loads((j.out / "sweep_key.json").read_text()).get("adopted_from")
+        if source:
+            summary["sweep"]["adopted_from"] = source
+        if j.kind == "physgt":
+            from evaluators.evaluator import Evaluator
+
+            ev = json.loads((ev_dir / "summary.json").read_text())
+            summary["metrics"] = ev["phys_gt_test"]
+            summary["evaluator"] = {"dir": str(ev_dir), "data_hash": Evaluator.load(ev_dir).data_hash}
+        if j.kind == "run" and summary.get("split") == "val":
+            # the val reference a ratio needs: Phys-GT's own val R-Precision under this
+            # evaluator (measured when the evaluator chose its epoch)
+            summary["physgt_val"] = json.loads((ev_dir / "summary.json").read_text())["val"]
+        write_json_atomic(dest, summary)
+        return str(dest)
+
+    for j in todo:
+        j.out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": False})
+    chains = _chains(todo)
+    failed: list[str] = []
+
+    def on_done(c: int, i: int, rc: int) -> None:
+        j = chains[c][i]
+        if rc != 0:
+            failed.append(f"{sweep.name}, cell {j.cell.name} seed {j.seed}: {j.kind} failed (exit {rc}): "
+                          f"harness {' '.join(j.argv)}")  # fmt: skip
+            return
+        if j.kind == "physgt":
+            shutil.copyfile(j.out / "physics" / "summary.json", j.out / "summary.json")
+        write_json_atomic(j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": True})
+        if j.kind in ("run", "physgt"):
+            cell_summary(j)  # at once: a long sweep's finished cells can be committed as they land
+
+    argvs = [[(*j.argv, "--out", str(j.out / "physics")) if j.kind == "physgt" else j.argv for j in chain]
+             for chain in chains]  # fmt: skip
+    if chains:
+        executor.run_chains(argvs, on_done)
+    if failed:
+        raise ValueError("; ".join(failed))
+    written = [cell_summary(j) for j in planned if j.kind in ("run", "physgt")]
     made = []
     if tables:
         from harness.tables import make_tables

@@ -102,6 +102,23 @@ def test_plan_track_rolls_out_the_closd_planner_trained_once(ready, tmp_path):
     assert runs["plan_track"].key != runs["closd"].key
 
 
+def test_jobs_run_as_chains_a_training_then_the_runs_of_its_checkpoint(ready, tmp_path):
+    from harness.sweep import _chains
+
+    jobs = plan(read_sweep("comparison"), "smoke", ready / "physgt", ready / "evaluator", tmp_path / "cache")
+    chains = _chains(jobs)
+    assert sorted(id(j) for c in chains for j in c) == sorted(id(j) for j in jobs)  # each job once
+    assert [j.kind for j in chains[0]] == ["physgt"]
+    for chain in chains[1:]:
+        assert chain[0].kind == "train" and [j.kind for j in chain[1:]] == ["run"] * (len(chain) - 1)
+        assert all(j.argv[4] == str(chain[0].out / "model.pt") for j in chain[1:])
+    closd = next(c for c in chains if c[0].argv[:3] == ("train", "--method", "closd"))
+    assert [j.cell.name for j in closd[1:]] == ["closd", "plan_track"]  # one planner, both rows after it
+    # a run whose training is cached runs alone
+    runs = [j for j in jobs if j.kind == "run"]
+    assert _chains(runs) == [[j] for j in runs]
+
+
 def test_a_row_of_another_evaluator_is_refused(ready, tmp_path):
     cells = tmp_path / "tables"
     shutil.copytree(ready / "tables", cells)
