@@ -158,30 +158,11 @@ def test_open_loop_plans_for_the_domain_gap(trained):
 def test_interactive_session_drives_the_tracker(trained, tmp_path):
     """`harness generate --interactive --method closd`: the session hands the tracker the
     simulator's state, as the rollout loop does, and switches to a typed caption."""
-    import os
-    import pty
-    import subprocess
-    import sys
+    from tests.test_generate import run_interactive
 
-    from tests.test_generate import _read
-
-    master, slave = pty.openpty()
     out = tmp_path / "live"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "harness.cli", "generate", "--interactive", "--method", "closd", "--ckpt", str(trained),
-         "--out", str(out), "--no-viewer", "--port", "9932"],
-        stdin=slave, stdout=slave, stderr=slave, close_fds=True,
-    )  # fmt: skip
-    os.close(slave)
-    try:
-        assert "type a caption" in _read(master, 120, b"type a caption")
-        os.write(master, b"a person waves\n")
-        assert "now: 'a person waves'" in _read(master, 60, b"now:")
-        os.write(master, b"quit\n")
-        assert "saved" in _read(master, 60, b"saved")
-        assert proc.wait(timeout=60) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        os.close(master)
+    run_interactive(["--method", "closd", "--ckpt", str(trained), "--out", str(out)], [
+        (b"a person waves\n", "now: 'a person waves'", 60),
+        (b"quit\n", "saved", 60),
+    ], port=9932)  # fmt: skip
     assert (out / "session.json").is_file()

@@ -154,29 +154,36 @@ def _read(fd, seconds, until=None):
     return buf.decode(errors="replace")
 
 
-def test_interactive_session_through_a_pseudo_terminal(setup, tmp_path):
-    root, ckpt = setup
+def run_interactive(extra: list[str], steps: list[tuple[bytes, str, int]], port: int) -> None:
+    """`harness generate --interactive --no-viewer` through a pseudo-terminal: waits for the
+    prompt, then types each line and asserts its expected text appears within its seconds;
+    the session must end with exit 0."""
     master, slave = pty.openpty()
-    out = tmp_path / "live"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "harness.cli", "generate", "--interactive", "--ckpt", str(ckpt), "--out", str(out),
-         "--no-viewer", "--port", "9931"],
+        [sys.executable, "-m", "harness.cli", "generate", "--interactive", *extra, "--no-viewer", "--port", str(port)],
         stdin=slave, stdout=slave, stderr=slave, close_fds=True,
     )  # fmt: skip
     os.close(slave)
     try:
         assert "type a caption" in _read(master, 120, b"type a caption")
-        os.write(master, b"a person waves\n")
-        assert "now: 'a person waves'" in _read(master, 60, b"now:")
-        os.write(master, b"reset\n")
-        assert "reset to the neutral pose" in _read(master, 30, b"reset to")
-        os.write(master, b"quit\n")
-        assert "saved" in _read(master, 60, b"saved")
+        for line, expect, seconds in steps:
+            os.write(master, line)
+            assert expect in _read(master, seconds, expect.encode())
         assert proc.wait(timeout=60) == 0
     finally:
         if proc.poll() is None:
             proc.kill()
         os.close(master)
+
+
+def test_interactive_session_through_a_pseudo_terminal(setup, tmp_path):
+    root, ckpt = setup
+    out = tmp_path / "live"
+    run_interactive(["--ckpt", str(ckpt), "--out", str(out)], [
+        (b"a person waves\n", "now: 'a person waves'", 60),
+        (b"reset\n", "reset to the neutral pose", 30),
+        (b"quit\n", "saved", 60),
+    ], port=9931)  # fmt: skip
     session = json.loads((out / "session.json").read_text())
     assert session["captions"][0]["caption"] == "a person waves" and session["captions"][0]["latency_ms"] > 0
     assert (out / "interactive.rrd").stat().st_size > 10_000
