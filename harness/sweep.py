@@ -330,6 +330,7 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
     if not (ev_dir / "evaluator.pt").is_file():
         raise ValueError(f"--evaluator {ev_dir}: no evaluator.pt (train one with `harness train-evaluator`)")
     planned = plan(sweep, profile, Path(data), ev_dir, cache_dir, seeds, only)
+    ev_hash = sha256_file(ev_dir / "evaluator.pt")[:16]
     adopt: dict[str, str] = {}  # job key -> the reproduce stage it is (--reuse)
     reuse_from = None
     if reuse and not force:
@@ -339,8 +340,7 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
         reuse_from = Reuse(reuse)
         prof = sweep.profile(profile)
         configs = {j.key: resolved_config(j.cell, prof, j.seed) for j in planned if j.kind == "train"}
-        adopt = adoptable(planned, reuse_from, configs, load_dataset(data).data_hash,
-                          sha256_file(ev_dir / "evaluator.pt")[:16], _done)  # fmt: skip
+        adopt = adoptable(planned, reuse_from, configs, load_dataset(data).data_hash, ev_hash, _done)
     if executor == "ray":
         executor = RayExecutor(ray_address, progress)
     elif executor in (None, "local"):
@@ -362,7 +362,6 @@ def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt",
         if j.key in adopt:
             reuse_from.adopt(adopt[j.key], j.out, j.key, list(j.argv))
     todo = [j for j in todo if j.key not in adopt]
-    ev_hash = sha256_file(ev_dir / "evaluator.pt")[:16]
 
     def cell_summary(j: Job) -> str:
         """Write job ``j``'s cell summary (a run's or the Phys-GT row's) for the tables."""
