@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+from methods.common.config import checker, need_positive
+
 
 @dataclass
 class ClosdConfig:
@@ -41,13 +43,11 @@ class ClosdConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def need(cond: bool, msg: str) -> None:
-            if not cond:
-                raise ValueError(f"closd config: {msg}")
+        need = checker("closd")
 
-        for name in ("frame_step", "width", "layers", "heads", "ffn", "train_steps", "batch", "iters",
-                     "checkpoint_every"):  # fmt: skip
-            need(int(getattr(self, name)) >= 1, f"{name} = {getattr(self, name)}, expected >= 1")
+        need_positive(
+            self, need, "frame_step width layers heads ffn train_steps batch iters checkpoint_every"
+        )
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(self.prefix_frames >= 1 and self.horizon_frames >= 1, "prefix and horizon of at least one frame")
         need(abs(self.horizon_s * 30 / self.frame_step - self.horizon_frames) < 1e-6,

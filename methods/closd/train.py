@@ -98,8 +98,7 @@ class Trainer:
             self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, foreach=True
         )
         self.diffusion = Diffusion(cfg.train_steps, cfg.train_steps)
-        self.key = {"config": cfg.to_dict(), "data_hash": data.data_hash}
-        self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
+        self.workspace = Workspace.of_run(self.out, METHOD, cfg, data.data_hash, progress, provenance)
 
     def norm(self, f: np.ndarray) -> torch.Tensor:
         return here(torch.from_numpy(((f - self.mean) / self.std).astype(np.float32)))

@@ -94,6 +94,15 @@ class Workspace:
         self.stage, self.it, self.seconds = 0, 0, 0.0
         self.history: list[dict] = []
 
+    @classmethod
+    def of_run(cls, out: str | Path, method: str, cfg, data_hash: str, progress: bool = True,
+               provenance: dict | None = None) -> Workspace:  # fmt: skip
+        """The workspace of a training of ``cfg`` (a method config with ``to_dict()`` and
+        ``seed``) on the data ``data_hash``: both make its key, which a resume point must match."""
+        return cls(
+            out, method, {"config": cfg.to_dict(), "data_hash": data_hash}, cfg.seed, progress, provenance
+        )
+
     def state(self, trainable: Trainable, final: bool) -> dict:
         return {
             "kind": ck.KIND, "method": self.method, "key": self.key, **trainable.payload(final),

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from methods.common.config import checker, need_positive
+
 
 @dataclass
 class MINDConfig:
@@ -106,13 +108,14 @@ class MINDConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def need(cond: bool, msg: str) -> None:
-            if not cond:
-                raise ValueError(f"mind config: {msg}")
+        need = checker("mind")
 
-        for name in ("width", "depth", "heads", "latent_dim", "history", "future", "chunk", "hip_frames",
-                     "train_steps", "sample_steps", "iters", "batch", "vae_batch", "text_layers"):  # fmt: skip
-            need(int(getattr(self, name)) >= 1, f"{name} = {getattr(self, name)}, expected >= 1")
+        need_positive(
+            self,
+            need,
+            "width depth heads latent_dim history future chunk hip_frames train_steps sample_steps "
+            "iters batch vae_batch text_layers",
+        )
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(
             self.text_cond in ("crossattn", "adaln"), f"text_cond {self.text_cond!r}: 'crossattn' or 'adaln'"

@@ -122,13 +122,12 @@ class Trainer:
         )
         self.latent_mean = torch.zeros(cfg.latent_dim if cfg.use_vae else 358)
         self.latent_std = torch.ones_like(self.latent_mean)
-        self.key = {"config": cfg.to_dict(), "data_hash": data.data_hash}
-        self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
+        self.workspace = Workspace.of_run(self.out, METHOD, cfg, data.data_hash, progress, provenance)
 
     # -------------------------------------------------------------- checkpoints (Trainable)
     def trained_modules(self) -> list:
         """The modules whose gradients a distributed run averages."""
-        return [self.model, *([self.vae] if self.vae is not None else [])]
+        return [m for m in (self.model, self.vae) if m is not None]
 
     def payload(self, final: bool) -> dict:
         out = {
@@ -162,7 +161,7 @@ class Trainer:
         ``ema_decay = d`` and no extras (same config and key otherwise)."""
         for d, e in self.extra.items():
             cfg = replace(self.cfg, ema_decay=d, ema_extra=())
-            ckpt = {**final, "config": cfg.to_dict(), "key": {**self.key, "config": cfg.to_dict()},
+            ckpt = {**final, "config": cfg.to_dict(), "key": {**self.workspace.key, "config": cfg.to_dict()},
                     "ema": e.model.state_dict()}  # fmt: skip
             save_checkpoint(self.out / f"model_ema{d:g}.pt", ckpt)
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from methods.common.config import checker, need_positive
+
 
 @dataclass
 class PDPConfig:
@@ -49,13 +51,14 @@ class PDPConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def need(cond: bool, msg: str) -> None:
-            if not cond:
-                raise ValueError(f"pdp config: {msg}")
+        need = checker("pdp")
 
-        for name in ("width", "enc_layers", "dec_layers", "heads", "obs_history", "action_horizon", "execute",
-                     "train_steps", "batch", "iters", "checkpoint_every"):  # fmt: skip
-            need(int(getattr(self, name)) >= 1, f"{name} = {getattr(self, name)}, expected >= 1")
+        need_positive(
+            self,
+            need,
+            "width enc_layers dec_layers heads obs_history action_horizon execute train_steps batch "
+            "iters checkpoint_every",
+        )
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(
             self.execute <= self.action_horizon,

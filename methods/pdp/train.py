@@ -87,8 +87,7 @@ class Trainer:
         self.opt = torch.optim.AdamW(self.model.param_groups(cfg.weight_decay), lr=cfg.lr,
                                      betas=(cfg.beta1, cfg.beta2), foreach=True)  # fmt: skip
         self.diffusion = Diffusion(cfg.train_steps, cfg.train_steps)
-        self.key = {"config": cfg.to_dict(), "data_hash": data.data_hash}
-        self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
+        self.workspace = Workspace.of_run(self.out, METHOD, cfg, data.data_hash, progress, provenance)
 
     def trained_modules(self) -> list:
         """The modules whose gradients a distributed run averages."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from methods.common.config import checker, need_positive
+
 
 @dataclass
 class UniPhysConfig:
@@ -62,14 +64,14 @@ class UniPhysConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        def need(cond: bool, msg: str) -> None:
-            if not cond:
-                raise ValueError(f"uniphys config: {msg}")
+        need = checker("uniphys")
 
-        for name in ("width", "layers", "heads", "ffn", "k_emb", "window", "train_steps", "context", "horizon",
-                     "sample_steps", "batch", "iters", "vae_latent", "vae_width", "vae_layers", "vae_batch",
-                     "checkpoint_every"):  # fmt: skip
-            need(int(getattr(self, name)) >= 1, f"{name} = {getattr(self, name)}, expected >= 1")
+        need_positive(
+            self,
+            need,
+            "width layers heads ffn k_emb window train_steps context horizon sample_steps batch iters "
+            "vae_latent vae_width vae_layers vae_batch checkpoint_every",
+        )
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(self.action_space in ("latent", "raw"), f"action_space {self.action_space!r}: 'latent' or 'raw'")
         need(self.text_cond in ("token", "adaln"), f"text_cond {self.text_cond!r}: 'token' or 'adaln'")

@@ -87,13 +87,12 @@ class Trainer:
         )
         self.latent_mean = self.latent_std = None
         self._latents: torch.Tensor | None = None  # every train row's latent action (frozen VAE)
-        self.key = {"config": cfg.to_dict(), "data_hash": data.data_hash}
-        self.workspace = Workspace(self.out, METHOD, self.key, cfg.seed, progress, provenance)
+        self.workspace = Workspace.of_run(self.out, METHOD, cfg, data.data_hash, progress, provenance)
 
     # -------------------------------------------------------------- checkpoints
     def trained_modules(self) -> list:
         """The modules whose gradients a distributed run averages."""
-        return [self.model, *([self.vae] if self.vae is not None else [])]
+        return [m for m in (self.model, self.vae) if m is not None]
 
     def payload(self, final: bool) -> dict:
         out = {
