@@ -44,9 +44,7 @@ class Judge:
             others = [d for c, d in zip(self.test_captions, d_test, strict=True) if c != captions[i]]
             sim = self.ev.reference @ motion[j]
             near = np.argsort(-sim, kind="stable")[: self.k]
-            votes = Counter(self.families[n] for n in near)
-            best = max(votes.values())
-            family = next(self.families[n] for n in near if votes[self.families[n]] == best)
+            family = _vote(self.families, near)
             out[i] = {
                 "caption_rank": 1 + int(np.sum(np.asarray(others) < d_own)),
                 "captions_ranked": len(others) + 1,
@@ -56,3 +54,70 @@ class Judge:
                 ],
             }
         return out
+
+
+def _vote(families: list[str], near: np.ndarray) -> str:
+    votes = Counter(families[n] for n in near)
+    best = max(votes.values())
+    return next(families[n] for n in near if votes[families[n]] == best)
+
+
+def reference_family_accuracy(evaluator, k: int = NEAREST) -> float:
+    """How well the judge tells the families apart on Phys-GT's own motions: each test motion
+    judged against the others, leaving out its own source clip and that clip's mirror
+    (HumanML3D's and the library's ``M`` prefix), by the same k-nearest vote."""
+    items = evaluator.test_items()
+    fams = [it["family"] for it in items]
+    source = np.array([it["clip_id"].removeprefix("M") for it in items])
+    sim = evaluator.reference @ evaluator.reference.T
+    hits = []
+    for i in range(len(items)):
+        s = np.where(source == source[i], -np.inf, sim[i])
+        hits.append(_vote(fams, np.argsort(-s, kind="stable")[:k]) == fams[i])
+    return float(np.mean(hits))
+
+
+def rollout_family_accuracy(judge: Judge, rollouts) -> dict:
+    """The share of a rollout set's main rollouts whose motion is nearest the family of the
+    caption it answered (a library caption: ``harness run``'s test or val captions)."""
+    t = rollouts.table[rollouts.table["group"] == "main"]
+    verdicts = judge([rollouts.frames_of("states", r) for r in t.itertuples()], list(t["caption"]))
+    judged = [(v["nearest_family"], f) for v, f in zip(verdicts, t["family"], strict=True) if v is not None]
+    return {
+        "rollouts": len(judged),
+        "accuracy": float(np.mean([a == b for a, b in judged])) if judged else None,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import json
+
+    from evaluators.evaluator import Evaluator
+    from harness.rollout.store import load_rollouts
+
+    p = argparse.ArgumentParser(
+        prog="python -m evaluators.judge",
+        description="Nearest-family accuracy of the evaluator's judgement: on Phys-GT's own test motions "
+        "(leave-one-clip-out), and on each rollout directory given (its library captions' families).",
+    )
+    p.add_argument("--evaluator", default="checkpoints/evaluator", metavar="DIR")
+    p.add_argument(
+        "--rollouts", action="append", default=[], metavar="DIR", help="a rollout directory (repeatable)"
+    )
+    args = p.parse_args(argv)
+    ev = Evaluator.load(args.evaluator)
+    out = {
+        "evaluator": args.evaluator,
+        "k": NEAREST,
+        "physgt_leave_one_clip_out": reference_family_accuracy(ev),
+    }
+    judge = Judge(ev)
+    for d in args.rollouts:
+        out[d] = rollout_family_accuracy(judge, load_rollouts(d))
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -37,6 +37,7 @@ examples:
                                             a caption of your own, recorded and judged
   harness generate --text "a person walks forward" --text "a person waves" --at 3 --seconds 6
                                             a caption sequence (the body is not reset)
+  harness vocabulary --data runs/physgt     the train captions generate --snap reads yours as
   harness sweep configs/sweeps/mind_ablation.toml --profile cpu
                                             train and roll out the ablation's cells (cached)
   harness tables configs/sweeps/*.toml --profile cpu
@@ -52,7 +53,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The whole parser; ``argv`` (the command line to parse) picks the method whose own
     sampling options ``harness run`` lists."""
     from evaluators import commands as evaluator_commands
-    from harness import generate, method_commands, reproduce, sweep, tables
+    from harness import generate, method_commands, reproduce, snap, sweep, tables
     from harness.expert import commands as expert_commands
     from harness.motion import commands as motion_commands
     from harness.sim import commands as sim_commands
@@ -73,6 +74,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     evaluator_commands.add_parsers(sub)
     method_commands.add_parsers(sub, argv)
     generate.add_parser(sub, argv)
+    snap.add_parser(sub)
     sweep.add_parser(sub)
     tables.add_parser(sub)
     render.add_parser(sub)

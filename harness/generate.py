@@ -23,6 +23,7 @@ import numpy as np
 
 from harness.cli_args import add_device_argument, positive_int, print_json, torch_threads
 from harness.io import write_json_atomic
+from harness.snap import DEFAULT_SNAP, MODES
 
 FPS = 30.0
 
@@ -127,6 +128,8 @@ class GenerateOptions:
     sampling: dict = field(default_factory=dict)
     progress: bool = True
     device: str = "cpu"  # harness.device: cpu | cuda | cuda:N | auto
+    snap: str = DEFAULT_SNAP  # harness.snap: off | caption | family
+    vocabulary: str | None = None  # default harness.snap.default_vocabulary()
 
 
 def _segments(roll, frames: int) -> list[tuple[int, int, str]]:
@@ -151,6 +154,7 @@ def _run_generate(opts: GenerateOptions) -> dict:
     from harness.rollout.loop import Item, rollout
     from harness.rollout.replay import log_rollout_set
     from harness.rollout.store import load_rollouts, write_rollouts
+    from harness.snap import make_snapper
 
     t0 = time.perf_counter()
     if opts.reps < 1:
@@ -170,15 +174,19 @@ def _run_generate(opts: GenerateOptions) -> dict:
     ev_dir = None if opts.no_evaluator else (Path(opts.evaluator) if opts.evaluator else default_evaluator())
     if ev_dir is not None and ev_dir.name == "evaluator.pt":
         ev_dir = ev_dir.parent
+    snapper, vocab = make_snapper(opts.snap, opts.vocabulary, policy.checkpoint.get("data_hash"))
+    typed = [[p.text, *(c for _, c in p.switches)] for p in opts.prompts]
+    read = {s.typed: s for s in snapper(sorted({c for caps in typed for c in caps}))}
     items = [
         Item(
-            p.text,
+            read[p.text].text,
             int(round(p.seconds * FPS)) + 1,
-            switches=tuple((int(round(at * FPS)), c) for at, c in p.switches),
+            switches=tuple((int(round(at * FPS)), read[c].text) for at, c in p.switches),
         )
         for p in opts.prompts
     ]
     recorded = {"method": opts.method, "checkpoint": str(ckpt), "evaluator": str(ev_dir) if ev_dir else None,
+                "snap": opts.snap, "vocabulary": vocab,
                 "reps": opts.reps, "seed": opts.seed, "batch": opts.batch, "sampling": opts.sampling,
                 "prompts": [{"text": p.text, "seconds": p.seconds, "switches": [list(s) for s in p.switches]}
                             for p in opts.prompts]}  # fmt: skip
@@ -194,16 +202,24 @@ def _run_generate(opts: GenerateOptions) -> dict:
     judge = None
     if ev_dir is not None:
         judge = Judge(Evaluator.load(ev_dir))
-    rows, seg_states, seg_caps = [], [], []
+    rows, seg_states, seg_caps, shown = [], [], [], {}
     for r in rolls:
         frames = len(r.states)
         segs = []
-        for start, end, caption in _segments(r, frames):
+        # the segments in order are the prompt's captions as typed (a switch past the end never comes)
+        for (start, end, _), caption in zip(_segments(r, frames), typed[r.item], strict=False):
             fell = r.fallen and start <= r.fall_frame < end
-            segs.append({"caption": caption, "start_s": round(start / FPS, 3), "end_s": round(end / FPS, 3),
-                         "fallen": bool(fell), "fall_time_s": round(r.fall_frame / FPS, 3) if fell else None})  # fmt: skip
+            seg = {"caption": caption, "start_s": round(start / FPS, 3), "end_s": round(end / FPS, 3),
+                   "fallen": bool(fell), "fall_time_s": round(r.fall_frame / FPS, 3) if fell else None}  # fmt: skip
+            if opts.snap != "off":
+                seg.update(read_as=read[caption].text, similarity=round(read[caption].similarity, 4))
+            segs.append(seg)
             seg_states.append(r.states[start:end])
             seg_caps.append(caption)
+        if opts.snap != "off":
+            shown[f"main_{r.rep:03d}_{r.item:05d}"] = [
+                (round(s["start_s"] * FPS), f"{s['caption']}  (read as: {s['read_as']})") for s in segs
+            ]
         rows.append({"rep": r.rep, "prompt": r.item, "fallen": r.fallen,
                      "fall_time_s": round(r.fall_frame / FPS, 3) if r.fallen else None, "segments": segs})  # fmt: skip
     if judge is not None:
@@ -212,7 +228,7 @@ def _run_generate(opts: GenerateOptions) -> dict:
             for seg in row["segments"]:
                 seg["judgement"] = next(verdicts)
     rs = load_rollouts(out)
-    segments = {
+    segments = shown or {
         f"main_{r.rep:03d}_{r.item:05d}": r.segments for r in rolls if r.segments and len(r.segments) > 1
     }
     rrd = log_rollout_set(
@@ -220,6 +236,7 @@ def _run_generate(opts: GenerateOptions) -> dict:
     )
     summary = {
         "method": opts.method, "checkpoint": str(ckpt), "sampling": dict(policy.options),
+        "snap": opts.snap, "vocabulary": vocab,
         "evaluator": str(ev_dir) if ev_dir else None, "judged": judge is not None,
         "rollouts": rows, "fall_rate": float(np.mean([r["fallen"] for r in rows])), "rrd": str(rrd),
         "wall_seconds": time.perf_counter() - t0, "provenance": prov,
@@ -252,7 +269,8 @@ def _main(args: argparse.Namespace) -> int:
         if getattr(args, o.name) is not None
     }
     opts = GenerateOptions(tuple(prompts), args.method, args.ckpt, args.evaluator, args.no_evaluator, args.reps,
-                           args.seed, args.batch, args.out, sampling, not args.quiet, args.device)  # fmt: skip
+                           args.seed, args.batch, args.out, sampling, not args.quiet, args.device, args.snap,
+                           args.vocabulary)  # fmt: skip
     summary = run_generate(opts)
     if not summary["judged"]:
         print("no evaluator: rolled out without judgement (train one with `harness train-evaluator`)")
@@ -288,10 +306,17 @@ def add_parser(sub, argv: list[str] | None = None) -> None:
     p.add_argument("--batch", type=positive_int, default=128, help="parallel environments (default 128)")
     p.add_argument(
         "--evaluator",
-        metavar="DIR3",
+        metavar="DIR",
         help="evaluator for the judgement (default runs/evaluator or the shipped one)",
     )
     p.add_argument("--no-evaluator", action="store_true", help="no judgement")
+    p.add_argument("--snap", choices=MODES, default=DEFAULT_SNAP,
+                   help="read each caption as the nearest training caption before the method sees it: off | caption "
+                   "(the nearest caption) | family (the nearest family's nearest caption); default %(default)s, "
+                   "chosen on val phrasings (docs/generate.md)")  # fmt: skip
+    p.add_argument("--vocabulary", metavar="FILE",
+                   help="the training captions to snap to (default runs/vocabulary.npz, else the shipped one; "
+                   "made by `harness vocabulary`)")  # fmt: skip
     p.add_argument(
         "--out", default="runs/generate", metavar="DIR", help="output directory (default runs/generate)"
     )

@@ -67,6 +67,7 @@ def _run_interactive(args: argparse.Namespace) -> int:
     from harness.rollout.loop import act
     from harness.sim.env import HumanoidEnv
     from harness.sim.skeleton import BODY_NAMES
+    from harness.snap import make_snapper
     from harness.viz.rerun_log import _log_geoms
 
     cls = load_method(args.method)
@@ -86,7 +87,16 @@ def _run_interactive(args: argparse.Namespace) -> int:
         raise ValueError(
             f"method {args.method} cannot change its text mid-episode, so it cannot run interactively"
         )
-    caption = check_caption(args.text[0] if args.text else "a person stands still", "the first caption")
+    snapper, _ = make_snapper(args.snap, args.vocabulary, policy.checkpoint.get("data_hash"))
+
+    def read(text: str) -> str:
+        s = snapper([text])[0]
+        if s.text != s.typed:
+            print(f"read as: {s.text!r} (similarity {s.similarity:.2f})", flush=True)
+        return s.text
+
+    typed = check_caption(args.text[0] if args.text else "a person stands still", "the first caption")
+    caption = read(typed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     viewer = bool(os.environ.get("DISPLAY")) and not args.no_viewer
@@ -102,7 +112,7 @@ def _run_interactive(args: argparse.Namespace) -> int:
     print("type a caption (or: reset, quit)", flush=True)
     log: list[dict] = []
     frame, started, slow_said = 0, time.perf_counter(), False
-    pending: tuple[float, str] | None = None
+    pending: tuple[float, str, str] | None = None  # (typed at, typed, read as)
 
     def start(text: str) -> np.ndarray:
         s0 = env.reset()
@@ -124,7 +134,8 @@ def _run_interactive(args: argparse.Namespace) -> int:
                 continue
             if text:
                 try:
-                    pending = (typed_at, check_caption(text, "the typed caption"))
+                    checked = check_caption(text, "the typed caption")
+                    pending = (typed_at, checked, read(checked))
                 except ValueError as err:
                     print(f"ignored: {err}", flush=True)
         else:
@@ -133,7 +144,7 @@ def _run_interactive(args: argparse.Namespace) -> int:
             break
         applied = None
         if pending is not None:
-            caption = pending[1]
+            typed, caption = pending[1:]
             with torch.inference_mode():
                 policy.change_text([caption], np.ones(1, bool))
             rec.set_time("frame", sequence=frame)
@@ -144,9 +155,9 @@ def _run_interactive(args: argparse.Namespace) -> int:
             actions = act(policy, hist, env)
         if applied is not None:
             latency = (time.perf_counter() - applied[0]) * 1000
-            log.append({"caption": caption, "frame": frame, "latency_ms": round(latency, 1),
+            log.append({"caption": typed, "read_as": caption, "frame": frame, "latency_ms": round(latency, 1),
                         "act_ms": round((time.perf_counter() - t_act) * 1000, 1)})  # fmt: skip
-            print(f"now: {caption!r} (first action {latency:.0f} ms after it was typed)", flush=True)
+            print(f"now: {typed!r} (first action {latency:.0f} ms after it was typed)", flush=True)
         for j in range(actions.shape[1]):
             step = env.step(actions[:, j])
             hist = np.concatenate([hist[:, 1:], step.states[:, None]], axis=1)
@@ -169,7 +180,7 @@ def _run_interactive(args: argparse.Namespace) -> int:
             slow_said = True
     rec.flush()
     rr.disconnect(recording=rec)
-    session = {"method": args.method, "checkpoint": str(ckpt), "frames": frame, "seconds": round(frame / FPS, 2),
+    session = {"method": args.method, "checkpoint": str(ckpt), "snap": args.snap, "frames": frame, "seconds": round(frame / FPS, 2),
                "wall_seconds": round(time.perf_counter() - started, 2), "captions": log, "rrd": str(rrd)}  # fmt: skip
     write_json_atomic(out / "session.json", session)
     print(f"saved {rrd} and {out / 'session.json'}", flush=True)

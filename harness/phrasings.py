@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.io import write_json_atomic
+from harness.snap import DEFAULT_SNAP, MODES
 
 
 def read_phrasings(path: str | Path) -> dict[str, list[str]]:
@@ -36,13 +37,14 @@ def read_phrasings(path: str | Path) -> dict[str, list[str]]:
 
 def measure(path: str | Path, method: str = "mind", ckpt: str | None = None, evaluator: str | None = None,
             seconds: float = 6.0, reps: int = 1, seed: int = 0, out: str = "runs/phrasings",
-            progress: bool = True) -> dict:  # fmt: skip
+            progress: bool = True, snap: str = DEFAULT_SNAP, vocabulary: str | None = None,
+            sampling: dict | None = None) -> dict:  # fmt: skip
     from harness.generate import GenerateOptions, Prompt, run_generate
 
     table = read_phrasings(path)
     pairs = [(fam, c) for fam, caps in table.items() for c in caps]
     opts = GenerateOptions(tuple(Prompt(c, seconds) for _, c in pairs), method, ckpt, evaluator, False, reps, seed,
-                           128, out, {}, progress)  # fmt: skip
+                           128, out, dict(sampling or {}), progress, snap=snap, vocabulary=vocabulary)  # fmt: skip
     summary = run_generate(opts)
     if not summary["judged"]:
         raise ValueError("measuring phrasings needs an evaluator (--evaluator DIR, or train one)")
@@ -50,8 +52,9 @@ def measure(path: str | Path, method: str = "mind", ckpt: str | None = None, eva
     for r in summary["rollouts"]:
         fam, caption = pairs[r["prompt"]]
         j = r["segments"][0]["judgement"]
-        rows.append({"family": fam, "caption": caption, "rep": r["rep"], "nearest_family": j["nearest_family"],
-                     "hit": j["nearest_family"] == fam, "fallen": r["fallen"]})  # fmt: skip
+        rows.append({"family": fam, "caption": caption, "read_as": r["segments"][0].get("read_as", caption),
+                     "rep": r["rep"], "nearest_family": j["nearest_family"], "hit": j["nearest_family"] == fam,
+                     "fallen": r["fallen"]})  # fmt: skip
     hits = np.array([x["hit"] for x in rows])
     by_family = {
         fam: {"accuracy": float(np.mean([x["hit"] for x in rows if x["family"] == fam])),
@@ -59,13 +62,26 @@ def measure(path: str | Path, method: str = "mind", ckpt: str | None = None, eva
         for fam in table
     }  # fmt: skip
     result = {
-        "phrasings": str(path), "method": method, "checkpoint": summary["checkpoint"], "seconds": seconds,
+        "phrasings": str(path), "method": method, "checkpoint": summary["checkpoint"], "snap": snap,
+        "vocabulary": summary["vocabulary"], "sampling": summary["sampling"], "seconds": seconds,
         "reps": reps, "rollouts": len(rows), "nearest_family_accuracy": float(hits.mean()),
         "fall_rate": float(np.mean([x["fallen"] for x in rows])), "by_family": by_family, "rows": rows,
         "provenance": summary["provenance"],
     }  # fmt: skip
     write_json_atomic(Path(out) / "phrasings.json", result)
     return result
+
+
+def _sampling(text: str) -> dict:
+    import json
+
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--sampling {text!r}: not JSON ({err})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--sampling {text!r}: expected a JSON object of option = value")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,12 +96,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reps", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/phrasings", metavar="DIR")
+    p.add_argument("--snap", choices=MODES, default=DEFAULT_SNAP, help="as harness generate --snap")
+    p.add_argument("--vocabulary", metavar="FILE", help="as harness generate --vocabulary")
+    p.add_argument("--sampling", metavar="JSON", default="{}",
+                   help="the method's sampling options as a JSON object, e.g. '{\"guidance\": 2.5}'")  # fmt: skip
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
     set_command(["phrasings", *(sys.argv[1:] if argv is None else argv)])
     try:
         r = measure(args.phrasings, args.method, args.ckpt, args.evaluator, args.seconds, args.reps, args.seed,
-                    args.out, not args.quiet)  # fmt: skip
+                    args.out, not args.quiet, args.snap, args.vocabulary, _sampling(args.sampling))  # fmt: skip
     except ValueError as err:
         p.exit(2, f"error: {err}\n")
     print(f"nearest-family accuracy {r['nearest_family_accuracy']:.3f} over {r['rollouts']} rollouts, "

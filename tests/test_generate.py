@@ -209,3 +209,57 @@ def test_phrasings_accuracy_is_the_share_of_rollouts_nearest_their_family(setup,
     for table in (held, val):
         assert set(table) == set(FAMILIES) and min(len(v) for v in table.values()) >= 5
     assert not {c for v in held.values() for c in v} & {c for v in val.values() for c in v}
+
+
+def test_snapped_captions_are_what_the_method_reads_and_the_summary_keeps_both(setup, tmp_path):
+    from harness.rollout.store import load_rollouts
+    from harness.snap import Vocabulary
+
+    root, ckpt = setup
+    vocab = Vocabulary.from_data(root / "physgt")
+    path = vocab.save(tmp_path / "vocabulary.npz")
+    out = tmp_path / "s"
+    argv = ["generate", "--ckpt", str(ckpt), "--no-evaluator", "--snap", "family", "--vocabulary", str(path),
+            "--text", "a man is waving at his friend", "--text", "a kid jumping up and down", "--at", "1",
+            "--seconds", "2", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["snap"] == "family" and summary["vocabulary"] == str(path)
+    first, second = summary["rollouts"][0]["segments"]
+    assert first["caption"] == "a man is waving at his friend" and second["caption"] == "a kid jumping up and down"
+    fam = dict(zip(vocab.captions, vocab.families, strict=True))
+    assert fam[first["read_as"]] == "fam0" and fam[second["read_as"]] == "fam1"  # waves, jumps
+    assert 0 < first["similarity"] < 1
+    # the store holds what the method read
+    assert list(load_rollouts(out).table["caption"]) == [first["read_as"]]
+    # off: the caption as typed, no read_as
+    assert main([*argv[:4], "--snap", "off", *argv[8:]]) == 0
+    seg = json.loads((out / "summary.json").read_text())["rollouts"][0]["segments"][0]
+    assert seg["caption"] == "a man is waving at his friend" and "read_as" not in seg
+
+
+def test_family_accuracy_of_phys_gt_itself_and_of_a_rollout_set(setup, tmp_path):
+    """The judge's diagnostics: Phys-GT's own test motions replayed as rollouts are each nearest
+    their own family (the motion itself is in the reference); leaving each one's clip out,
+    no family of the tiny set has another test motion, so none is."""
+    from evaluators.evaluator import Evaluator
+    from evaluators.judge import Judge, reference_family_accuracy, rollout_family_accuracy
+    from harness.data.episodes import load_dataset
+    from harness.rollout.store import Rollout, load_rollouts, write_rollouts
+
+    root, _ = setup
+    ev = Evaluator.load(root / "evaluator")
+    data = load_dataset(root / "physgt")
+    test = data.split_episodes("test")
+    rolls = []
+    for k, ep in enumerate(test.itertuples()):
+        rows = data.episode_rows(ep.episode_id)
+        rolls.append(Rollout(caption=ep.captions[0], states=np.asarray(data.states[rows]),
+                             body_pos=np.asarray(data.body_pos[rows]), qpos=np.asarray(data.qpos[rows]), item=k,
+                             clip_id=ep.clip_id, family=ep.family))  # fmt: skip
+    # one rollout answers another family's caption: a miss
+    rolls[0] = Rollout(**{**rolls[0].__dict__, "family": rolls[1].family})
+    write_rollouts(tmp_path / "r", rolls, {})
+    acc = rollout_family_accuracy(Judge(ev), load_rollouts(tmp_path / "r"))
+    assert acc == {"rollouts": len(test), "accuracy": pytest.approx((len(test) - 1) / len(test))}
+    assert reference_family_accuracy(ev) == 0.0
