@@ -218,8 +218,9 @@ def _run_generate(opts: GenerateOptions) -> dict:
             seg_caps.append(caption)
         if opts.snap != "off":
             shown[f"main_{r.rep:03d}_{r.item:05d}"] = [
-                (round(s["start_s"] * FPS), f"{s['caption']}  (read as: {s['read_as']})") for s in segs
-            ]
+                (round(s["start_s"] * FPS), s["caption"] if s["read_as"] == s["caption"]
+                 else f"{s['caption']}  (read as: {s['read_as']})") for s in segs
+            ]  # fmt: skip
         rows.append({"rep": r.rep, "prompt": r.item, "fallen": r.fallen,
                      "fall_time_s": round(r.fall_frame / FPS, 3) if r.fallen else None, "segments": segs})  # fmt: skip
     if judge is not None:
@@ -315,8 +316,7 @@ def add_parser(sub, argv: list[str] | None = None) -> None:
                    "(the nearest caption) | family (the nearest family's nearest caption); default %(default)s, "
                    "chosen on val phrasings (docs/generate.md)")  # fmt: skip
     p.add_argument("--vocabulary", metavar="FILE",
-                   help="the training captions to snap to (default runs/vocabulary.npz, else the shipped one; "
-                   "made by `harness vocabulary`)")  # fmt: skip
+                   help="the training captions to snap to (default runs/vocabulary.npz, made by `harness vocabulary`)")  # fmt: skip
     p.add_argument(
         "--out", default="runs/generate", metavar="DIR", help="output directory (default runs/generate)"
     )

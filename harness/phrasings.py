@@ -1,8 +1,9 @@
 """How well a method answers words beyond the library's caption templates.
 
 ``python -m harness.phrasings FILE [--method M] [--ckpt PATH] [--evaluator DIR] [--seconds S]
-[--reps N] [--out DIR]``: every caption of FILE (a TOML ``[families]`` table: family ->
-captions in one's own words) is rolled out with ``harness generate``, and the evaluator names
+[--reps N] [--snap MODE] [--sampling JSON] [--out DIR]``: every caption of FILE (a TOML
+``[families]`` table: family -> captions in one's own words) is rolled out with ``harness
+generate`` (``--snap`` as there; ``--sampling`` the method's options), and the evaluator names
 the Phys-GT family its motion is nearest to (``evaluators.judge``). Writes
 ``OUT/phrasings.json``: the nearest-family accuracy (the share of rollouts whose nearest
 family is the one the caption was written for), per family, with the fall rate and the

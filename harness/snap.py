@@ -145,10 +145,10 @@ class Snapper:
 
 
 def default_vocabulary() -> Path | None:
-    """runs/vocabulary.npz (``harness reproduce`` makes it), else the shipped one."""
-    from harness.method_commands import SHIPPED
-
-    return next((p for p in (Path("runs") / FILE, SHIPPED / FILE) if p.exists()), None)
+    """runs/vocabulary.npz (``harness vocabulary``'s default output) when it exists. None is
+    shipped: off is the default mode, and the file is 4 MB per collection."""
+    path = Path("runs") / FILE
+    return path if path.exists() else None
 
 
 def make_snapper(mode: str, path: str | None, data_hash: str | None = None) -> tuple[Snapper, str | None]:
@@ -160,8 +160,8 @@ def make_snapper(mode: str, path: str | None, data_hash: str | None = None) -> t
         return Snapper(None, "off"), None
     where = Path(path) if path else default_vocabulary()
     if where is None:
-        raise ValueError(f"--snap {mode}: no caption vocabulary (runs/{FILE} or checkpoints/{FILE}); make one with "
-                         "`harness vocabulary --data runs/physgt`, or pass --snap off")  # fmt: skip
+        raise ValueError(f"--snap {mode}: no caption vocabulary (runs/{FILE}); make one with "
+                         "`harness vocabulary --data runs/physgt`, or pass --vocabulary FILE or --snap off")  # fmt: skip
     vocab = Vocabulary.load(where)
     if data_hash and vocab.data_hash != data_hash:
         warnings.warn(f"{where}: the vocabulary comes from data {vocab.data_hash}, the checkpoint from {data_hash}",

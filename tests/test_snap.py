@@ -61,8 +61,7 @@ def test_bad_modes_files_and_unlabelled_vocabularies_are_clear_errors(vocab, tmp
     assert Snapper(unlabelled, "caption")(["a person waves"])[0].family is None
     with pytest.raises(ValueError, match="none.npz: not a caption vocabulary"):
         make_snapper("family", str(tmp_path / "none.npz"))
-    monkeypatch.chdir(tmp_path)  # no runs/vocabulary.npz here, and nothing shipped
-    monkeypatch.setattr("harness.method_commands.SHIPPED", tmp_path / "checkpoints")
+    monkeypatch.chdir(tmp_path)  # no runs/vocabulary.npz here
     with pytest.raises(ValueError, match="no caption vocabulary .* `harness vocabulary --data runs/physgt`"):
         make_snapper("family", None)
 
