@@ -121,7 +121,10 @@ def test_jobs_run_as_chains_a_training_then_the_runs_of_its_checkpoint(ready, tm
 
 def test_a_row_of_another_evaluator_is_refused(ready, tmp_path):
     cells = tmp_path / "tables"
-    shutil.copytree(ready / "tables", cells)
+    # its own cells (from the shared cache: cached after the smoke sweeps, trained when run alone)
+    args = _args(ready)
+    args[args.index("--out") + 1] = str(cells)
+    assert main(["sweep", f"{SWEEPS}/comparison.toml", *args, "--only", "physgt,pdp,mind"]) == 0
     victim = cells / "smoke" / "comparison" / "pdp_seed0.json"
     summary = json.loads(victim.read_text())
     summary["sweep"]["evaluator_hash"] = "somewhere-else"
