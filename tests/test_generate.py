@@ -177,15 +177,23 @@ def run_interactive(extra: list[str], steps: list[tuple[bytes, str, int]], port:
 
 
 def test_interactive_session_through_a_pseudo_terminal(setup, tmp_path):
+    from harness.snap import Vocabulary
+
     root, ckpt = setup
     out = tmp_path / "live"
-    run_interactive(["--ckpt", str(ckpt), "--out", str(out)], [
-        (b"a person waves\n", "now: 'a person waves'", 60),
+    vocab = Vocabulary.from_data(root / "physgt")
+    path = vocab.save(tmp_path / "vocabulary.npz")
+    run_interactive(["--ckpt", str(ckpt), "--out", str(out), "--snap", "family", "--vocabulary", str(path)], [
+        (b"a man is waving at his friend\n", "now: 'a man is waving at his friend'", 60),
         (b"reset\n", "reset to the neutral pose", 30),
         (b"quit\n", "saved", 60),
     ], port=9931)  # fmt: skip
     session = json.loads((out / "session.json").read_text())
-    assert session["captions"][0]["caption"] == "a person waves" and session["captions"][0]["latency_ms"] > 0
+    first = session["captions"][0]
+    assert first["caption"] == "a man is waving at his friend" and first["latency_ms"] > 0
+    # the typed line was read as a training caption of the waving family
+    assert dict(zip(vocab.captions, vocab.families, strict=True))[first["read_as"]] == "fam0"
+    assert session["snap"] == "family"
     assert (out / "interactive.rrd").stat().st_size > 10_000
 
 
