@@ -234,7 +234,10 @@ def test_snapped_captions_are_what_the_method_reads_and_the_summary_keeps_both(s
     summary = json.loads((out / "summary.json").read_text())
     assert summary["snap"] == "family" and summary["vocabulary"] == str(path)
     first, second = summary["rollouts"][0]["segments"]
-    assert first["caption"] == "a man is waving at his friend" and second["caption"] == "a kid jumping up and down"
+    assert (
+        first["caption"] == "a man is waving at his friend"
+        and second["caption"] == "a kid jumping up and down"
+    )
     fam = dict(zip(vocab.captions, vocab.families, strict=True))
     assert fam[first["read_as"]] == "fam0" and fam[second["read_as"]] == "fam1"  # waves, jumps
     assert 0 < first["similarity"] < 1
