@@ -19,6 +19,21 @@ class ConfigError(ValueError):
     pass
 
 
+def json_object(text: str, flag: str, expected: str) -> dict:
+    """A command-line option given as a JSON object (``--tracker '{"mu": 0.7}'``); a
+    ValueError naming ``flag`` and the text when it is not JSON, or ``expected`` when it is
+    JSON but not an object."""
+    import json
+
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{flag} {text!r}: not JSON ({err})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{flag} {text!r}: {expected}")
+    return value
+
+
 def _coerce(cls: type, kind: Any, name: str, value: Any, where: str) -> Any:
     args = typing.get_args(kind)
     if type(None) in args and len(args) == 2:  # ``X | None``: TOML has no null, so check as X

@@ -205,22 +205,23 @@ def _run_generate(opts: GenerateOptions) -> dict:
     rows, seg_states, seg_caps, shown = [], [], [], {}
     for r in rolls:
         frames = len(r.states)
-        segs = []
+        segs, display = [], []
         # the segments in order are the prompt's captions as typed (a switch past the end never comes)
         for (start, end, _), caption in zip(_segments(r, frames), typed[r.item], strict=False):
             fell = r.fallen and start <= r.fall_frame < end
             seg = {"caption": caption, "start_s": round(start / FPS, 3), "end_s": round(end / FPS, 3),
                    "fallen": bool(fell), "fall_time_s": round(r.fall_frame / FPS, 3) if fell else None}  # fmt: skip
             if opts.snap != "off":
-                seg.update(read_as=read[caption].text, similarity=round(read[caption].similarity, 4))
+                said = read[caption]
+                seg.update(read_as=said.text, similarity=round(said.similarity, 4))
+                display.append(
+                    (start, caption if said.text == caption else f"{caption}  (read as: {said.text})")
+                )
             segs.append(seg)
             seg_states.append(r.states[start:end])
             seg_caps.append(caption)
-        if opts.snap != "off":
-            shown[f"main_{r.rep:03d}_{r.item:05d}"] = [
-                (round(s["start_s"] * FPS), s["caption"] if s["read_as"] == s["caption"]
-                 else f"{s['caption']}  (read as: {s['read_as']})") for s in segs
-            ]  # fmt: skip
+        if display:
+            shown[f"main_{r.rep:03d}_{r.item:05d}"] = display
         rows.append({"rep": r.rep, "prompt": r.item, "fallen": r.fallen,
                      "fall_time_s": round(r.fall_frame / FPS, 3) if r.fallen else None, "segments": segs})  # fmt: skip
     if judge is not None:

@@ -73,19 +73,8 @@ def measure(path: str | Path, method: str = "mind", ckpt: str | None = None, eva
     return result
 
 
-def _sampling(text: str) -> dict:
-    import json
-
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"--sampling {text!r}: not JSON ({err})") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"--sampling {text!r}: expected a JSON object of option = value")
-    return value
-
-
 def main(argv: list[str] | None = None) -> int:
+    from harness.config import json_object
     from harness.provenance import set_command
 
     p = argparse.ArgumentParser(prog="python -m harness.phrasings", description=__doc__.split("\n\n")[1])
@@ -106,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     set_command(["phrasings", *(sys.argv[1:] if argv is None else argv)])
     try:
         r = measure(args.phrasings, args.method, args.ckpt, args.evaluator, args.seconds, args.reps, args.seed,
-                    args.out, not args.quiet, args.snap, args.vocabulary, _sampling(args.sampling))  # fmt: skip
+                    args.out, not args.quiet, args.snap, args.vocabulary,
+                    json_object(args.sampling, "--sampling", "expected a JSON object of option = value"))  # fmt: skip
     except ValueError as err:
         p.exit(2, f"error: {err}\n")
     print(f"nearest-family accuracy {r['nearest_family_accuracy']:.3f} over {r['rollouts']} rollouts, "

@@ -68,8 +68,8 @@ class Vocabulary:
 
         ds = load_dataset(data_dir, verify=False)
         fam_of: dict[str, str] = {}
-        for fam, caps in zip(ds.split_episodes("train")["family"], ds.split_episodes("train")["captions"],
-                             strict=True):  # fmt: skip
+        train = ds.split_episodes("train")
+        for fam, caps in zip(train["family"], train["captions"], strict=True):
             for c in caps:
                 fam_of.setdefault(str(c), str(fam))
         if not fam_of:

@@ -3,7 +3,6 @@ plugins: one trained planner (``harness train --method closd``), two loops."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -50,17 +49,13 @@ class CLoSD:
 
 
 def _gain_set(text: str, expert: str) -> dict:
+    from harness.config import json_object
     from harness.expert.base import load_expert
     from harness.sim.model import build_model
 
-    try:
-        gains = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"--tracker {text!r}: not JSON ({err})") from None
-    if not isinstance(gains, dict):
-        raise ValueError(
-            f"--tracker {text!r}: a JSON object of the expert's config fields, e.g. '{{\"mu\": 0.7}}'"
-        )
+    gains = json_object(
+        text, "--tracker", "a JSON object of the expert's config fields, e.g. '{\"mu\": 0.7}'"
+    )
     try:
         load_expert(expert, build_model(), gains)  # unknown fields and bad values fail here, by name
     except (TypeError, ValueError) as err:
