@@ -57,3 +57,36 @@ def test_render_picks_families_and_refuses_bad_input(tmp_path):
         main(["render", "--rollouts", str(root), "--out", str(out), "--families", "jump"])
     with pytest.raises(SystemExit):
         main(["render", "--rollouts", str(root), "--out", str(tmp_path / "x.jpg")])
+
+
+def test_render_video_plays_every_stored_frame_and_marks_the_fall(tmp_path):
+    import av
+
+    from harness.viz.render import CAPTION_H, FRAME_SIZE
+
+    root = _rollouts(tmp_path)
+    out = tmp_path / "clip.mp4"
+    assert main(["render", "--rollouts", str(root), "--out", str(out), "--families", "all", "--quiet"]) == 0
+    with av.open(str(out)) as container:
+        stream = container.streams.video[0]
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(stream)]
+        rate = stream.average_rate
+    h, w = FRAME_SIZE
+    assert len(frames) == 10  # one video frame per stored frame, at the control rate
+    assert rate == 30
+    assert frames[0].shape == (h + 2 * CAPTION_H, 2 * w, 3)  # two tiles side by side
+    # the wave (second tile, family order) fell at frame 6: red border from then on, not before
+    border = (2 * CAPTION_H + h // 2, w + 1)
+    for t, frame in enumerate(frames):
+        r, g, b = frame[border].astype(int)
+        assert (r > 180 and g < 80 and b < 80) == (t >= 6), (t, r, g, b)
+    stand = frames[-1][2 * CAPTION_H : 2 * CAPTION_H + h, :w]
+    assert stand.std() > 5  # a rendered scene, not a blank tile
+
+
+def test_render_all_families_lists_each_once_by_name(tmp_path):
+    from harness.rollout.store import load_rollouts
+    from harness.viz.render import pick_rows
+
+    rs = load_rollouts(_rollouts(tmp_path))
+    assert list(pick_rows(rs, families=["all"])["family"]) == ["stand", "wave"]
