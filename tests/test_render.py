@@ -90,3 +90,16 @@ def test_render_all_families_lists_each_once_by_name(tmp_path):
 
     rs = load_rollouts(_rollouts(tmp_path))
     assert list(pick_rows(rs, families=["all"])["family"]) == ["stand", "wave"]
+
+
+def test_odometry_reports_travel_and_turn_from_the_first_frame():
+    from harness.viz.render import odometry
+
+    t = np.linspace(0, 1, 5)
+    yaw = np.radians(270) * t  # a turn to the left through +-180, unwrapped
+    qpos = np.zeros((5, 7))
+    qpos[:, 0], qpos[:, 1] = 3.0 * t + 1, 4.0 * t - 2  # 5 m in all from (1, -2)
+    qpos[:, 3], qpos[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+    dist, turn = odometry(qpos)
+    np.testing.assert_allclose(dist, 5.0 * t, atol=1e-9)
+    np.testing.assert_allclose(turn, 270 * t, atol=1e-6)

@@ -45,6 +45,20 @@ def pick_rows(rs, group: str = "main", rep: int = 0, families: list[str] | None 
     return rows.loc[[rows.index[rows["family"] == f][0] for f in families]]
 
 
+def odometry(qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T, nq) free-root poses -> (T,) horizontal distance from the first frame's root in m, (T,)
+    heading change since the first frame in degrees (unwrapped, + is to the left). The camera
+    follows the root, so travel and turns are printed on each view instead of seen."""
+    dist = np.linalg.norm(qpos[:, :2] - qpos[0, :2], axis=1)
+    w, x, y, z = qpos[:, 3:7].T
+    yaw = np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return dist, np.degrees(yaw - yaw[0])
+
+
+def _stamp(t: int, dist: np.ndarray, turn: np.ndarray) -> str:
+    return f"{t / CONTROL_HZ:.1f} s  {dist[t]:.1f} m  {turn[t]:+.0f} deg"
+
+
 def _label(row) -> str:
     fell = f" (fell at {row.fall_frame / CONTROL_HZ:.1f} s)" if row.fallen else ""
     return f"{row.family}: {row.caption}{fell}"
@@ -88,12 +102,13 @@ def _strip(rs, rows, views: _Views, frames: int, size: tuple[int, int]):
     draw = ImageDraw.Draw(sheet)
     for r, row in enumerate(rows.itertuples()):
         qpos = rs.frames_of("qpos", row)
+        dist, turn = odometry(qpos)
         top = r * (h + CAPTION_H)
         draw.text((4, top + 4), _label(row)[: frames * w // 6], fill="black")
         for j, t in enumerate(np.linspace(0, len(qpos) - 1, frames).round().astype(int)):
             x, y = j * w, top + CAPTION_H
             sheet.paste(views.draw(qpos[t]), (x, y))
-            draw.text((x + 4, y + 4), f"{t / CONTROL_HZ:.1f} s", fill="white")
+            draw.text((x + 4, y + 4), _stamp(t, dist, turn), fill="white")
             if row.fallen and t >= row.fall_frame:
                 draw.rectangle([x, y, x + w - 1, y + h - 1], outline=RED, width=3)
     return sheet
@@ -112,6 +127,7 @@ def _video(rs, rows, views: _Views, size: tuple[int, int], tmp: Path, progress: 
     width, height = cols * w, grid_rows * tile_h
     width, height = width + width % 2, height + height % 2  # yuv420p needs even sides
     qposes = [rs.frames_of("qpos", row) for row in rows.itertuples()]
+    odo = [odometry(q) for q in qposes]
     labels = [textwrap.wrap(_label(row), w // 6)[:2] for row in rows.itertuples()]
     length = max(len(q) for q in qposes)
     container = av.open(str(tmp), mode="w", format="mp4")
@@ -127,7 +143,7 @@ def _video(rs, rows, views: _Views, size: tuple[int, int], tmp: Path, progress: 
                     draw.text((x + 4, y + 4 + line_no * (CAPTION_H - 8)), line, fill="black")
                 tf = min(t, len(qposes[k]) - 1)
                 sheet.paste(views.draw(qposes[k][tf]), (x, y + 2 * CAPTION_H))
-                draw.text((x + 4, y + 2 * CAPTION_H + 4), f"{tf / CONTROL_HZ:.1f} s", fill="white")
+                draw.text((x + 4, y + 2 * CAPTION_H + 4), _stamp(tf, *odo[k]), fill="white")
                 if row.fallen and tf >= row.fall_frame:
                     draw.rectangle([x, y + 2 * CAPTION_H, x + w - 1, y + tile_h - 1], outline=RED, width=3)
             for packet in stream.encode(av.VideoFrame.from_ndarray(np.asarray(sheet), format="rgb24")):
