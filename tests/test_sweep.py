@@ -68,7 +68,7 @@ def test_smoke_sweeps_then_tables(ready, capsys):
     capsys.readouterr()
     assert main(["sweep", f"{SWEEPS}/mind_ablation.toml", *_args(root)]) == 0
     out = capsys.readouterr().out
-    assert out.count(": cached") == 12 and ": to do" not in out
+    assert out.count(": cached") == 13 and ": to do" not in out  # Phys-GT's row + 6 x (train, run)
     files = [f"{SWEEPS}/{n}.toml" for n in ("mind_ablation", "mind_latent", "mind_scale")] + [str(comparison)]
     assert main(["tables", *files, "--profile", "smoke", "--cells", str(root / "tables")]) == 0
     made = root / "tables" / "smoke"
@@ -88,6 +88,13 @@ def test_smoke_sweeps_then_tables(ready, capsys):
     ablation = (made / "ablation.md").read_text()
     for r in ("R1", "R2", "R3", "R4", "R5", "R6"):
         assert f"| {r}:" in ablation
+    # every row's top-3 as a fraction of the Phys-GT row's (the fifth column)
+    rows = {
+        line.split(" | ")[0]: line.split(" | ")
+        for line in ablation.splitlines()
+        if line.startswith("| R") and ":" in line.split(" | ")[0]
+    }
+    assert all(float(cols[4].strip("*<u/>")) > 0 for cols in rows.values()), rows
     assert "state_adaln" in ablation  # the footer names the fields every row keeps
 
 
