@@ -199,7 +199,8 @@ def add_parser(sub) -> None:
         help="draw saved rollouts as a PNG strip or an MP4 video (MuJoCo offscreen rendering)",
         description="FILE.png: one row per rollout (its caption above it), FRAMES frames evenly spaced "
         "over its length. FILE.mp4: one tile per rollout, all played together in real time (30 frames "
-        "per second). After a fall, red borders. Without a display it renders with EGL (MUJOCO_GL=egl).",
+        "per second). Each view is stamped with the time, the root's travel and its turn since the start (the "
+        "camera follows the root); after a fall, red borders. Without a display it renders with EGL (MUJOCO_GL=egl).",
     )
     p.add_argument("--rollouts", required=True, metavar="DIR", help="rollout directory (harness run)")
     p.add_argument("--out", required=True, metavar="FILE.png|FILE.mp4", help="picture or video to write")
