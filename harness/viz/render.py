@@ -130,6 +130,7 @@ def _video(rs, rows, views: _Views, size: tuple[int, int], tmp: Path, progress: 
     odo = [odometry(q) for q in qposes]
     labels = [textwrap.wrap(_label(row), w // 6)[:2] for row in rows.itertuples()]
     length = max(len(q) for q in qposes)
+    shown: dict[int, tuple[int, object]] = {}  # tile -> (frame, view): an ended rollout is drawn once
     container = av.open(str(tmp), mode="w", format="mp4")
     try:
         stream = container.add_stream("libx264", rate=CONTROL_HZ)
@@ -142,7 +143,9 @@ def _video(rs, rows, views: _Views, size: tuple[int, int], tmp: Path, progress: 
                 for line_no, line in enumerate(labels[k]):
                     draw.text((x + 4, y + 4 + line_no * (CAPTION_H - 8)), line, fill="black")
                 tf = min(t, len(qposes[k]) - 1)
-                sheet.paste(views.draw(qposes[k][tf]), (x, y + 2 * CAPTION_H))
+                if shown.get(k, (None,))[0] != tf:
+                    shown[k] = (tf, views.draw(qposes[k][tf]))
+                sheet.paste(shown[k][1], (x, y + 2 * CAPTION_H))
                 draw.text((x + 4, y + 2 * CAPTION_H + 4), _stamp(tf, *odo[k]), fill="white")
                 if row.fallen and tf >= row.fall_frame:
                     draw.rectangle([x, y + 2 * CAPTION_H, x + w - 1, y + tile_h - 1], outline=RED, width=3)
