@@ -220,7 +220,7 @@ STAGES: tuple[Stage, ...] = (
         lambda o: _sha256_files([o / "evaluator" / f for f in ("evaluator.pt", "reference.npz", "test_items.json")]),
         _evaluator_config, 720,
     ),
-    _train_stage("mind", ("ema", "vae", "latent_mean", "latent_std")),
+    _train_stage("mind", ("ema", "vae", "latent_mean", "latent_std"), 5400),
     _run_stage("mind", 240),
     _train_stage("pdp", ("ema",)),
     _run_stage("pdp", 360),

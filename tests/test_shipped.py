@@ -47,6 +47,22 @@ def test_shipped_checkpoints_come_from_the_default_collection_at_a_clean_commit(
     assert not collection["provenance"]["code_version"].endswith("-dirty")
 
 
+@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "closd"])
+def test_shipped_checkpoint_is_its_cpu_config(method):
+    """A shipped checkpoint was trained with the resolved configs/<method>/cpu.toml as it
+    stands, so `harness train --method M --config cpu` (the default pipeline's stage) makes it
+    again: editing a cpu config without shipping its checkpoint fails here."""
+    from dataclasses import asdict
+
+    from harness.config import load
+    from harness.method_commands import config_path
+    from harness.methods import load_method
+
+    trained = json.loads((SHIPPED / method / "cpu" / "summary.json").read_text())["config"]
+    resolved = asdict(load(load_method(method).config_class, config_path(method, "cpu"), {}))
+    assert trained == json.loads(json.dumps(resolved))  # through JSON, as the summary was written
+
+
 def test_shipped_table_cells_are_the_shipped_evaluator_on_the_default_collection():
     """The cell summaries under results/tables/cpu (what the committed tables are made of):
     each judged by the shipped evaluator on the default collection, made at a clean commit."""
