@@ -27,7 +27,7 @@ examples:
                                             train the contrastive text-state evaluator
   harness eval --rollouts DIR --evaluator runs/evaluator
                                             T2M + physics metrics of saved rollouts
-  harness train --method mind --config cpu  train MIND on runs/physgt (about 1.5 h of one thread)
+  harness train --method mind --config cpu  train MIND on runs/physgt (about 2 h of one thread)
   harness run --method mind                 roll out the test captions, metrics, rerun recording
   harness run --method mind --protocol paper
                                             the same with the paper's 20 replications and MModality
