@@ -53,8 +53,9 @@ def _time_steps(trainers: dict, reps: int, seed: int) -> dict:
             getattr(t, f"_{kind}_step")(0, rng)
         for _ in range(reps):
             for name, t in trainers.items():
-                # a small config's step is too short to time once
-                k = max(1, round(2.0 / max(seconds[name][kind][-1:] or [2.0])))
+                # a small config's step is too short to time once: repeat it for about 2 s
+                last = seconds[name][kind][-1] if seconds[name][kind] else 2.0
+                k = max(1, round(2.0 / last))
                 start = time.perf_counter()
                 for i in range(k):
                     getattr(t, f"_{kind}_step")(i + 1, rng)

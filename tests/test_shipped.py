@@ -47,7 +47,7 @@ def test_shipped_checkpoints_come_from_the_default_collection_at_a_clean_commit(
     assert not collection["provenance"]["code_version"].endswith("-dirty")
 
 
-@pytest.mark.parametrize("method", ["mind", "pdp", "uniphys", "closd"])
+@pytest.mark.parametrize("method", sorted(p.parent.parent.name for p in SHIPPED.glob("*/cpu/summary.json")))
 def test_shipped_checkpoint_is_its_cpu_config(method):
     """A shipped checkpoint was trained with the resolved configs/<method>/cpu.toml as it
     stands, so `harness train --method M --config cpu` (the default pipeline's stage) makes it
