@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import time
 import tomllib
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,24 +34,6 @@ class Prompt:
     switches: tuple[tuple[float, str], ...] = ()
 
 
-def check_caption(text: str, where: str) -> str:
-    """A caption stripped and non-empty; longer than the text encoder reads, it is cut to
-    what it reads, with a warning."""
-    from harness.text import MAX_TOKENS
-
-    if not isinstance(text, str) or not text.strip():
-        raise ValueError(f"{where}: the caption is empty")
-    text = " ".join(text.split())
-    words = text.split(" ")
-    # word pieces are at least words; the encoder reads MAX_TOKENS of them (with 2 special ones)
-    if len(words) > MAX_TOKENS - 2:
-        kept = " ".join(words[: MAX_TOKENS - 2])
-        warnings.warn(f"{where}: the caption has {len(words)} words; the text encoder reads at most "
-                      f"{MAX_TOKENS - 2}, so it was cut to: {kept!r}", stacklevel=2)  # fmt: skip
-        text = kept
-    return text
-
-
 def make_prompt(texts: list[str], ats: list[float], seconds: float, where: str) -> Prompt:
     """``texts[0]`` from the start, ``texts[i]`` from ``ats[i - 1]`` seconds on."""
     if seconds <= 0:
@@ -62,6 +43,8 @@ def make_prompt(texts: list[str], ats: list[float], seconds: float, where: str) 
     if len(ats) != len(texts) - 1:
         raise ValueError(f"{where}: {len(texts)} captions need {len(texts) - 1} --at times (the first starts at 0), "
                          f"got {len(ats)}")  # fmt: skip
+    from harness.text import check_caption  # torch and the backbones load only when captions are read
+
     texts = [check_caption(t, f"{where}, caption {i + 1}") for i, t in enumerate(texts)]
     previous = 0.0
     for i, at in enumerate(ats):

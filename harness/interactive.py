@@ -61,13 +61,13 @@ def _run_interactive(args: argparse.Namespace) -> int:
     import rerun as rr
     import torch
 
-    from harness.generate import check_caption
     from harness.method_commands import _method_options, check_sampling, default_checkpoint
     from harness.methods import load_method
     from harness.rollout.loop import act
     from harness.sim.env import HumanoidEnv
     from harness.sim.skeleton import BODY_NAMES
     from harness.snap import make_snapper
+    from harness.text import check_caption
     from harness.viz.rerun_log import _log_geoms
 
     cls = load_method(args.method)

@@ -157,7 +157,7 @@ def _no_config(argv: list[str]) -> dict:
 
 
 def _tables_config(argv: list[str]) -> dict:
-    from harness.sweep import sweep_path
+    from harness.sweep_file import sweep_path
 
     args = _parse(argv)  # the sweep file by its content: editing a cell or profile runs the stage again
     return {"sweep_file": _sha256_files([sweep_path(args.file)]), "profile": args.profile}
@@ -248,7 +248,7 @@ def _smoke() -> dict[str, list[str]]:
     """The ``smoke`` profile's extra arguments per stage: tiny data, and the trainings and runs
     of the comparison sweep's own ``smoke`` profile (one definition, so that the tables stage
     adopts them as it adopts the default pipeline's on the ``cpu`` profile)."""
-    from harness.sweep import read_sweep
+    from harness.sweep_file import read_sweep
 
     prof = read_sweep("comparison").profile("smoke")
     extra = {

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.io import write_text_atomic
-from harness.sweep import SWEEPS_DIR
+from harness.sweep_file import SWEEPS_DIR
 
 PAPER_VALUES = SWEEPS_DIR / "paper_values.csv"
 DOWN, UP, NEAR = "↓", "↑", "→"
@@ -284,7 +284,7 @@ def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from harness.sweep import resolved_config
+    from harness.sweep_file import resolved_config
 
     prof = sweep.profile(profile)
     rows = load_rows(sweep, profile, cells_dir, ("top3", "fid", "root_speed_m_s"))
@@ -345,7 +345,7 @@ FIGURES = {"latent": latent_figure, "scale": scale_figure}
 
 def make_tables(files: list[str], profile: str = "cpu", cells: str = "results/tables", out: str | None = None,
                 formats: tuple[str, ...] = ("md", "tex", "csv")) -> list[Path]:  # fmt: skip
-    from harness.sweep import read_sweep
+    from harness.sweep_file import read_sweep
 
     cells_dir = Path(cells)
     out_dir = Path(out) if out else cells_dir / profile

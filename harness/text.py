@@ -49,6 +49,22 @@ def check_captions(captions: Sequence[str]) -> list[str]:
     return out
 
 
+def check_caption(text: str, where: str) -> str:
+    """A caption stripped and non-empty; longer than the text encoder reads, it is cut to
+    what it reads, with a warning."""
+    if not isinstance(text, str) or not text.strip():
+        raise ValueError(f"{where}: the caption is empty")
+    text = " ".join(text.split())
+    words = text.split(" ")
+    # word pieces are at least words; the encoder reads MAX_TOKENS of them (with 2 special ones)
+    if len(words) > MAX_TOKENS - 2:
+        kept = " ".join(words[: MAX_TOKENS - 2])
+        warnings.warn(f"{where}: the caption has {len(words)} words; the text encoder reads at most "
+                      f"{MAX_TOKENS - 2}, so it was cut to: {kept!r}", stacklevel=2)  # fmt: skip
+        text = kept
+    return text
+
+
 class TextBackbone:
     """A frozen tokenizer + encoder in inference mode; subclasses set ``tokenizer``,
     ``model``, ``width`` and ``name``."""

@@ -8,7 +8,8 @@ import shutil
 import pytest
 
 from harness.cli import main
-from harness.sweep import plan, read_sweep
+from harness.sweep import plan
+from harness.sweep_file import read_sweep
 from tests.test_evaluator import make_dataset
 
 SWEEPS = "configs/sweeps"

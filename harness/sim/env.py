@@ -24,7 +24,6 @@ Definitions (one place):
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -35,21 +34,13 @@ from harness.sim.ground import GeomExtent
 from harness.sim.model import SimConfig, build_model
 from harness.sim.pose import NQ, NV, neutral_qpos
 from harness.sim.state import ACTION_DIM, STATE_DIM, body_velocities, compute_state
+from harness.sim.step import StepOutput
 
 _BAD_WARNINGS = [
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
     int(mujoco.mjtWarning.mjWARN_BADQVEL),
     int(mujoco.mjtWarning.mjWARN_BADQACC),
 ]
-
-
-@dataclass
-class StepOutput:
-    """Result of one control step. Arrays are indexed by environment."""
-
-    states: np.ndarray  # (num_envs, 358) float64
-    fallen: np.ndarray  # (num_envs,) bool
-    unstable: np.ndarray  # (num_envs,) bool
 
 
 class HumanoidEnv:

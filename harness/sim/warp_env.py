@@ -18,6 +18,7 @@ from harness.sim.ground import GeomExtent
 from harness.sim.model import SimConfig, build_model
 from harness.sim.pose import NQ, NV, neutral_qpos
 from harness.sim.state import ACTION_DIM, STATE_DIM, body_velocities, compute_state
+from harness.sim.step import StepOutput
 
 
 def _warp():
@@ -101,9 +102,7 @@ class WarpHumanoidEnv:
         self._set("qacc_warmstart", snapshot[:, NQ + NV :])
         return states
 
-    def step(self, actions: np.ndarray):
-        from harness.sim.env import StepOutput
-
+    def step(self, actions: np.ndarray) -> StepOutput:
         actions = self._check("actions", actions, ACTION_DIM)
         ctrl = np.where(self.unstable[:, None], self._get("ctrl"), actions)
         self._set("ctrl", ctrl)
