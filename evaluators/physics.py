@@ -20,7 +20,7 @@ from harness.motion.clip import FPS  # every trajectory runs at the clips' rate 
 from harness.sim.ground import CONTACT_TOL, floating, foot_skate, max_penetration, penetration
 
 __all__ = ["CONTACT_TOL", "floating", "floating_joints", "foot_skate", "jerk", "limb_speed", "max_penetration",
-           "penetration", "root_speed"]  # fmt: skip
+           "penetration", "root_excursion", "root_speed"]  # fmt: skip
 
 
 def floating_joints(body_pos: np.ndarray, tol: float = CONTACT_TOL) -> float:
@@ -48,6 +48,15 @@ def root_speed(body_pos: np.ndarray, fps: float = FPS) -> float:
     if len(root) < 2:
         return 0.0
     return float(np.linalg.norm(np.diff(root, axis=0), axis=-1).mean() * fps)
+
+
+def root_excursion(body_pos: np.ndarray) -> float:
+    """The pelvis's largest horizontal distance from where it started (m): how far out a
+    motion goes, which a lunge or a step that comes back keeps small and a walk does not."""
+    root = np.asarray(body_pos)[:, 0, :2]
+    if len(root) == 0:
+        return 0.0
+    return float(np.linalg.norm(root - root[0], axis=-1).max())
 
 
 def limb_speed(body_pos: np.ndarray, fps: float = FPS) -> float:
