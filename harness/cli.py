@@ -56,8 +56,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     from harness import generate, method_commands, reproduce, snap, sweep, tables
     from harness.expert import commands as expert_commands
     from harness.motion import commands as motion_commands
+    from harness.rollout import render
     from harness.sim import commands as sim_commands
-    from harness.viz import render
 
     parser = argparse.ArgumentParser(
         prog="harness",

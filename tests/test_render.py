@@ -31,7 +31,7 @@ def _rollouts(tmp_path, fall_at=6):
 def test_render_writes_one_row_per_rollout_and_marks_falls(tmp_path):
     from PIL import Image
 
-    from harness.viz.render import CAPTION_H
+    from harness.rollout.render import CAPTION_H
 
     root = _rollouts(tmp_path)
     out = tmp_path / "strip.png"
@@ -62,7 +62,7 @@ def test_render_picks_families_and_refuses_bad_input(tmp_path):
 def test_render_video_plays_every_stored_frame_and_marks_the_fall(tmp_path):
     import av
 
-    from harness.viz.render import CAPTION_H, FRAME_SIZE
+    from harness.rollout.render import CAPTION_H, FRAME_SIZE
 
     root = _rollouts(tmp_path)
     out = tmp_path / "clip.mp4"
@@ -85,15 +85,15 @@ def test_render_video_plays_every_stored_frame_and_marks_the_fall(tmp_path):
 
 
 def test_render_all_families_lists_each_once_by_name(tmp_path):
+    from harness.rollout.render import pick_rows
     from harness.rollout.store import load_rollouts
-    from harness.viz.render import pick_rows
 
     rs = load_rollouts(_rollouts(tmp_path))
     assert list(pick_rows(rs, families=["all"])["family"]) == ["stand", "wave"]
 
 
 def test_odometry_reports_travel_and_turn_from_the_first_frame():
-    from harness.viz.render import odometry
+    from harness.rollout.render import odometry
 
     t = np.linspace(0, 1, 5)
     yaw = np.radians(270) * t  # a turn to the left through +-180, unwrapped
