@@ -102,9 +102,21 @@ class Stage:
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
-    from harness.cli import build_parser
+    """A stage's command line parsed by the parsers of the commands a stage runs (the CLI's
+    own, so every option and default is defined once); ``argv`` picks the method whose
+    sampling options ``run`` takes."""
+    from evaluators import commands as evaluator_commands
+    from harness import method_commands
+    from harness.expert import commands as expert_commands
+    from harness.motion import commands as motion_commands
 
-    return build_parser(argv).parse_args(argv)
+    parser = argparse.ArgumentParser(prog="harness")
+    sub = parser.add_subparsers(dest="command", required=True)
+    motion_commands.add_parser(sub)
+    expert_commands.add_parser(sub)
+    evaluator_commands.add_parsers(sub)
+    method_commands.add_parsers(sub, argv)
+    return parser.parse_args(argv)
 
 
 def _motions_config(argv: list[str]) -> dict:
@@ -140,7 +152,7 @@ def _train_config(argv: list[str]) -> dict:
     )
 
 
-def _run_config(argv: list[str]) -> dict:
+def run_config(argv: list[str]) -> dict:
     from harness.method_commands import RunOptions
 
     opts = RunOptions.from_args(_parse(argv))
@@ -157,10 +169,15 @@ def _no_config(argv: list[str]) -> dict:
 
 
 def _tables_config(argv: list[str]) -> dict:
-    from harness.sweep_file import sweep_path
+    """The sweep file by its content (editing a cell or profile runs the stage again) and the
+    profile, read from the stage's own ``sweep FILE ... [--profile P]`` line (below): the
+    sweep command adopts this pipeline's stages, so the pipeline does not import it."""
+    from harness.sweep_file import DEFAULT_PROFILE, sweep_path
 
-    args = _parse(argv)  # the sweep file by its content: editing a cell or profile runs the stage again
-    return {"sweep_file": _sha256_files([sweep_path(args.file)]), "profile": args.profile}
+    if argv[0] != "sweep" or len(argv) < 2:
+        raise ValueError(f"the tables stage runs `harness sweep FILE ...`, not `harness {' '.join(argv)}`")
+    profile = argv[argv.index("--profile") + 1] if "--profile" in argv else DEFAULT_PROFILE
+    return {"sweep_file": _sha256_files([sweep_path(argv[1])]), "profile": profile}
 
 
 def _tables_hash(out: Path) -> str:
@@ -192,7 +209,7 @@ def _run_stage(method: str, estimate_s: float, trained: str | None = None) -> St
         f"run_{method}",
         lambda o, w: ["run", "--method", method, "--ckpt", str(o / trained / "cpu" / "model.pt"),
                       "--evaluator", str(o / "evaluator"), "--out", str(out(o))],
-        (trained, "evaluator"), out, lambda o: _rollouts_hash(out(o)), _run_config, estimate_s,
+        (trained, "evaluator"), out, lambda o: _rollouts_hash(out(o)), run_config, estimate_s,
     )  # fmt: skip
 
 
@@ -287,7 +304,7 @@ def _key(stage: Stage, argv: list[str], out: Path, inputs: dict[str, str]) -> st
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _load_record(out: Path) -> dict:
+def load_record(out: Path) -> dict:
     path = out / RECORD
     if not path.is_file():
         return {"stages": {}}
@@ -305,7 +322,7 @@ def _duration(seconds: float) -> str:
     return f"{h} h {m:02d} min" if h else f"{m} min {s:02d} s"
 
 
-def _is_current(stage: Stage, out: Path, done: dict | None, key: str) -> bool:
+def is_current(stage: Stage, out: Path, done: dict | None, key: str) -> bool:
     if not done or done.get("key") != key:
         return False
     try:
@@ -334,7 +351,7 @@ def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = No
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")
     out = Path(out)
-    record = _load_record(out)
+    record = load_record(out)
     if record.get("profile", profile) != profile:
         raise ValueError(
             f"{out / RECORD}: a pipeline of profile {record['profile']!r}, not {profile!r}; use another --out"
@@ -370,7 +387,7 @@ def reproduce(out: str | Path = "runs", workers: int = 2, start: str | None = No
         inputs = {n: record["stages"][n]["output_hash"] for n in stage.inputs}
         key = _key(stage, argv, out, inputs)
         done = record["stages"].get(stage.name)
-        if not force and _is_current(stage, out, done, key):
+        if not force and is_current(stage, out, done, key):
             print(f"{head}\n    up to date (key {key}, output {done['output_hash']}), skipped", flush=True)
             left -= stage.estimate_s
             continue

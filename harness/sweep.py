@@ -36,6 +36,7 @@ from pathlib import Path
 from harness.cli_args import positive_int
 from harness.io import sha256_file, write_json_atomic
 from harness.sweep_file import (
+    DEFAULT_PROFILE,
     PROFILES,
     Cell,
     Sweep,
@@ -212,7 +213,7 @@ def _done(job: Job) -> bool:
     return (job.out / "summary.json").exists() and held.get("finished", False)
 
 
-def run_sweep(path: str | Path, profile: str = "cpu", data: str = "runs/physgt", evaluator: str = "runs/evaluator",
+def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "runs/physgt", evaluator: str = "runs/evaluator",
               cache: str = "runs/sweeps", out: str = "results/tables", seeds: list[int] | None = None,
               only: list[str] | None = None, jobs: int = 1, dry_run: bool = False, force: bool = False,
               progress: bool = True, executor=None, ray_address: str | None = None, reuse: str | None = None,
@@ -342,7 +343,8 @@ def add_parser(sub) -> None:
         "for `harness tables`.",
     )
     p.add_argument("file", metavar="FILE", help="sweep file, or the name of one of configs/sweeps/*.toml")
-    p.add_argument("--profile", default="cpu", choices=PROFILES, help="smoke | cpu | paper (default cpu)")
+    p.add_argument("--profile", default=DEFAULT_PROFILE, choices=PROFILES,
+                   help=f"smoke | cpu | paper (default {DEFAULT_PROFILE})")  # fmt: skip
     p.add_argument("--only", metavar="C1,C2", help="only these cells")
     p.add_argument("--seeds", metavar="S1,S2", help="training seeds (default: the profile's)")
     p.add_argument(

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 PROFILES = ("smoke", "cpu", "paper")
+DEFAULT_PROFILE = "cpu"
 SWEEPS_DIR = Path(__file__).resolve().parents[1] / "configs" / "sweeps"
 
 

@@ -53,7 +53,7 @@ class Reuse:
         path = self.runs / rp.RECORD
         if not path.is_file():
             raise ValueError(f"--reuse {self.runs}: no {rp.RECORD} (a `harness reproduce --out` directory)")
-        self.record = rp._load_record(self.runs)["stages"]
+        self.record = rp.load_record(self.runs)["stages"]
         self.stages = {s.name: s for s in rp.STAGES}
         self.adopted: dict[str, str] = {}  # train job key -> reproduce stage name
 
@@ -61,7 +61,7 @@ class Reuse:
         from harness import reproduce as rp
 
         done = self.record.get(name)
-        return bool(done) and rp._is_current(self.stages[name], self.runs, done, done["key"])
+        return bool(done) and rp.is_current(self.stages[name], self.runs, done, done["key"])
 
     def training(self, method: str, config: dict, data_hash: str) -> str | None:
         """The reproduce stage that trained ``method`` with this config on this data, if any."""
@@ -84,7 +84,7 @@ class Reuse:
         (the same method, options and protocol) with the evaluator of this hash, if any."""
         from harness import reproduce as rp
 
-        want = rp._run_config(list(argv))
+        want = rp.run_config(list(argv))
         ev_file = self.stages["evaluator"].output(self.runs) / "evaluator.pt"
         if not self._current("evaluator") or not ev_file.is_file():
             return None
@@ -99,7 +99,7 @@ class Reuse:
                 continue
             if inputs.get("evaluator") != self.record["evaluator"]["output_hash"] or not self._current(name):
                 continue
-            if rp._run_config(shlex.split(done["command"])[1:]) == want:
+            if rp.run_config(shlex.split(done["command"])[1:]) == want:
                 return name
         return None
 

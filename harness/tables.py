@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.io import write_text_atomic
-from harness.sweep_file import SWEEPS_DIR
+from harness.sweep_file import DEFAULT_PROFILE, SWEEPS_DIR
 
 PAPER_VALUES = SWEEPS_DIR / "paper_values.csv"
 DOWN, UP, NEAR = "↓", "↑", "→"
@@ -343,7 +343,7 @@ def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
 FIGURES = {"latent": latent_figure, "scale": scale_figure}
 
 
-def make_tables(files: list[str], profile: str = "cpu", cells: str = "results/tables", out: str | None = None,
+def make_tables(files: list[str], profile: str = DEFAULT_PROFILE, cells: str = "results/tables", out: str | None = None,
                 formats: tuple[str, ...] = ("md", "tex", "csv")) -> list[Path]:  # fmt: skip
     from harness.sweep_file import read_sweep
 
@@ -380,7 +380,9 @@ def add_parser(sub) -> None:
     p = sub.add_parser("tables", help="the paper's tables and figure from sweep cell summaries",
                        description=__doc__.split("\n\n")[1])  # fmt: skip
     p.add_argument("files", nargs="+", metavar="FILE", help="sweep files (configs/sweeps/*.toml)")
-    p.add_argument("--profile", default="cpu", help="profile whose cells to read (default cpu)")
+    p.add_argument(
+        "--profile", default=DEFAULT_PROFILE, help=f"profile whose cells to read (default {DEFAULT_PROFILE})"
+    )
     p.add_argument(
         "--cells",
         default="results/tables",
