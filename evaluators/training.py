@@ -23,7 +23,7 @@ from evaluators.evaluator import CHECKPOINT, LAST, REFERENCE, SUMMARY, TEST_ITEM
 from evaluators.protocol import random_pairing_top1, t2m_table
 from harness.data.episodes import PhysDataset
 from harness.device import here
-from harness.io import atomic_path, torch_load_safe, write_json_atomic
+from harness.io import atomic_path, torch_load_safe, write_json_atomic, write_torch_atomic
 from harness.text import load_backbone
 
 #: validation retrieval replications per epoch (selection score: mean of top-1..3)
@@ -172,9 +172,9 @@ def train_evaluator(
             state["best"], state["best_epoch"] = score["score"], epoch + 1
             best_weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
         state["epoch"] = epoch + 1
-        with atomic_path(last) as tmp:  # resume point: every epoch, written atomically
-            torch.save({"key": key, "model": model.state_dict(), "opt": opt.state_dict(), "state": state,
-                        "best_weights": best_weights, "torch_rng": torch.get_rng_state()}, tmp)  # fmt: skip
+        resume = {"key": key, "model": model.state_dict(), "opt": opt.state_dict(), "state": state,
+                  "best_weights": best_weights, "torch_rng": torch.get_rng_state()}  # fmt: skip
+        write_torch_atomic(last, resume)  # the resume point, every epoch
         bar.update(1)
         bar.set_postfix(
             loss=f"{np.mean(losses):.3f}", val_top1=f"{score['top1']:.3f}", val_top3=f"{score['top3']:.3f}"
@@ -202,8 +202,7 @@ def train_evaluator(
         for eid, r in zip(test.episode_ids, rows.itertuples(), strict=True)
     ]
     write_json_atomic(out / TEST_ITEMS, {"data_hash": data.data_hash, "items": items})
-    with atomic_path(out / CHECKPOINT) as tmp:
-        torch.save(ev.checkpoint(epoch=state["best_epoch"], val=best), tmp)
+    write_torch_atomic(out / CHECKPOINT, ev.checkpoint(epoch=state["best_epoch"], val=best))
     summary = {
         "data_hash": data.data_hash,
         "config": asdict(cfg),

@@ -40,6 +40,24 @@ def write_json_atomic(path: str | os.PathLike, obj) -> Path:
     return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
 
 
+def write_torch_atomic(path: str | os.PathLike, obj) -> Path:
+    """``torch.save`` of ``obj`` to ``path``, atomically, in bytes that depend only on ``obj``.
+
+    ``torch.save`` names a zip archive's records after the file it writes, so saving straight
+    to ``atomic_path``'s randomly named sibling made two saves of the same content differ in
+    their bytes (and in every hash of the file: pipeline stages, sweep keys, DAgger jobs).
+    Saved to memory first, the records are always named ``archive/``."""
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(buf.getbuffer())
+    return Path(path)
+
+
 def sha256_file(path: str | os.PathLike) -> str:
     """Hex sha256 of a file's bytes, read in 1 MiB blocks."""
     h = hashlib.sha256()

@@ -114,3 +114,13 @@ def test_another_methods_checkpoint_is_refused_naming_method_and_config(tmp_path
                                            "provenance": {"config": {"config_file": "configs/pdp/cpu.toml"}}})  # fmt: skip
     with pytest.raises(ck.CheckpointError, match=r"method 'pdp' \(config configs/pdp/cpu.toml\), not 'mind'"):
         MIND.load(path)
+
+
+def test_a_checkpoint_saved_twice_under_other_names_has_the_same_bytes(tmp_path):
+    # torch.save names its zip records after the file written; the atomic write's temporary
+    # sibling has a random name, so the bytes (and every hash of them) once differed per save
+    payload = {"kind": ck.KIND, "config": {"width": 8}, "ema": {"w": torch.arange(6.0).reshape(2, 3)}}
+    a = ck.save(tmp_path / "a" / "model.pt", payload)
+    b = ck.save(tmp_path / "b" / "other.pt", payload)
+    assert a.read_bytes() == b.read_bytes()
+    assert torch.equal(ck.load(a)["ema"]["w"], payload["ema"]["w"])

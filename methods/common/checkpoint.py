@@ -18,9 +18,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from harness.io import atomic_path, torch_load_safe
+from harness.io import torch_load_safe, write_torch_atomic
 
 KIND = "harness.method/1"
 LAST, FINAL = "last.pt", "model.pt"
@@ -47,9 +46,7 @@ def plain(value):
 def save(path: str | Path, payload: dict) -> Path:
     """Write ``payload`` atomically (a half-written file never replaces a good one)."""
     path = Path(path)
-    with atomic_path(path) as tmp:
-        torch.save(plain(payload), tmp)
-    return path
+    return write_torch_atomic(path, plain(payload))
 
 
 def load(path: str | Path) -> dict:
