@@ -19,6 +19,7 @@ rows (CLoSD and plan-then-track).
 from __future__ import annotations
 
 import argparse
+import csv
 import hashlib
 import json
 import os
@@ -181,7 +182,18 @@ def _tables_config(argv: list[str]) -> dict:
 
 
 def _tables_hash(out: Path) -> str:
-    return _sha256_files(sorted(p for p in (out / "tables").glob("*/*") if p.suffix in (".md", ".csv")))
+    """Hash of the tables' CSV files (every value their .md and .tex show) without the columns
+    of the metrics that time the machine (``tables.TIMED``): the same rollouts tabled again,
+    after a resumed stage or on another machine, give the same hash."""
+    from harness.tables import TIMED
+
+    timed, h = tuple(f"{t}_" for t in TIMED), hashlib.sha256()
+    for path in sorted((out / "tables").glob("*/*.csv")):
+        rows = list(csv.reader(path.read_text(encoding="utf-8").splitlines()))
+        keep = [i for i, c in enumerate(rows[0] if rows else []) if not c.startswith(timed)]
+        h.update(path.name.encode())
+        h.update(json.dumps([[r[i] for i in keep if i < len(r)] for r in rows]).encode())
+    return h.hexdigest()[:16]
 
 
 def _tables_summary(out: Path) -> Path:

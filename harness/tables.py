@@ -35,6 +35,9 @@ T2M = {"top1": ("Top-1", UP), "top2": ("Top-2", UP), "top3": ("Top-3", UP), "fid
 PHYSICS = {"floating_joints_mm": ("Floating, joints [mm]", DOWN), "floating_mm": ("Floating, geometry [mm]", DOWN),
            "jerk_mm_per_frame3": ("Jerk [mm/frame³]", DOWN), "fall_rate": ("Fall rate", DOWN),
            "real_time_factor": ("Real-time factor", UP)}  # fmt: skip
+# metrics that time the machine rather than measure the rollouts: the same rollouts give others
+# on another machine or another load (the pipeline's tables hash leaves their columns out)
+TIMED = ("real_time_factor",)
 LAYOUTS = {
     "comparison": (
         ("top1", "top2", "top3", "top3_ratio", "fid", "mm_dist", "diversity", "multimodality"),
