@@ -47,6 +47,38 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+def numerics() -> dict[str, str]:
+    """The CPU and the kernels its libraries picked for it. Floating-point results depend on
+    them, not only on the package versions: OpenBLAS chooses its kernels by CPU (Haswell's on an
+    AVX2 machine, SkylakeX's with AVX-512), and so does torch; one procedural library built on
+    two CPUs of the same packages differed in its data hash (docs/motion.md, "Across machines")."""
+    out = {"machine": platform.machine(), "cpu": _cpu_model()}
+    try:
+        from threadpoolctl import threadpool_info
+
+        for lib in threadpool_info():
+            if lib.get("user_api") == "blas" and "numpy" in lib.get("filepath", ""):
+                out["numpy_blas"] = " ".join(
+                    str(lib.get(k)) for k in ("internal_api", "version", "architecture")
+                )
+    except ImportError:
+        pass
+    if "torch" in sys.modules:  # only where the command uses it (importing it takes seconds)
+        torch = sys.modules["torch"]
+        out["torch_cpu"] = torch.backends.cpu.get_cpu_capability()
+    return out
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def config_hash(config: dict) -> str:
     """Content hash of a JSON-serialisable config (key order does not matter)."""
     text = json.dumps(config, sort_keys=True, default=str)
@@ -64,5 +96,6 @@ def provenance(config: dict, data_hash: str | None = None, seed: int | None = No
         "data_hash": data_hash,
         "code_version": code_version(),
         "packages": package_versions(),
+        "numerics": numerics(),
         "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }

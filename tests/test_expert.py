@@ -97,9 +97,13 @@ def test_flight_sync_keeps_the_references_clock_on_its_own_arc_and_holds_take_of
     for k in range(a, b):  # airborne exactly on the reference's arc: the same time to landing
         expert.act(ref, k, ref.qpos[k], ref.qvel[k])
         assert expert.last_info["contacts"] == 0 and abs(expert.last_info["frame"] - k) <= 1, k
-    expert.act(ref, a + 1, ref.qpos[a - 1], ref.qvel[a - 1])  # late: still on the floor, pushing
+    # the reference's last frame on the floor may hover within AIRBORNE_M of it (the clip's
+    # rounding differs by CPU): sink each pose 2 mm so that MuJoCo sees the contact
+    down = np.zeros_like(ref.qpos[0])
+    down[2] = -0.002
+    expert.act(ref, a + 1, ref.qpos[a - 1] + down, ref.qvel[a - 1])  # late: still on the floor, pushing
     assert expert.last_info["contacts"] > 0 and expert.last_info["frame"] == a - 1
-    expert.act(ref, b - 2, ref.qpos[b + 1], ref.qvel[b + 1])  # early: landed, coming down
+    expert.act(ref, b - 2, ref.qpos[b + 1] + down, ref.qvel[b + 1])  # early: landed, coming down
     assert expert.last_info["contacts"] > 0 and expert.last_info["frame"] == b
     expert.act(ref, a - 20, ref.qpos[a - 20], ref.qvel[a - 20])  # far from the flight: the clock
     assert expert.last_info["frame"] == a - 20
@@ -193,9 +197,15 @@ def test_a_rewind_goes_on_from_a_checkpoint_before_the_failure_as_one_continuous
         noisy=1, expert_config=_FALLING, retries=({"lead": 0.5},), rewind=rewind, max_attempts=6
     )
     ep, _, sim, force = Tracker(cfg).run(clip, eid, noisy=True)
-    at = (fail - rewind) // rewind * rewind
-    assert ep.success and force == 0.0 and ep.extra["schedule"] == [[0, 0], [at, 1]]
-    assert sim == pytest.approx((fail + 1 + clip.num_frames - 1 - at) / clip.fps)  # both attempts count
+    at = (fail - rewind) // rewind * rewind  # the checkpoint the first retry goes on from
+    schedule = ep.extra["schedule"]
+    assert ep.success and force == 0.0 and schedule[0] == [0, 0] and len(schedule) >= 2
+    assert all(s % rewind == 0 and 0 < s <= at for s, _ in schedule[1:])
+    if ep.extra["attempt"] == 1:  # the retry from there held (on the CPU the test was written on)
+        assert schedule == [[0, 0], [at, 1]]
+        assert sim == pytest.approx((fail + 1 + clip.num_frames - 1 - at) / clip.fps)  # both attempts count
+    else:  # it failed too, and the rollout backed up further (another CPU rounds differently)
+        assert sim > (fail + 1 + clip.num_frames - 1 - at) / clip.fps
     # the same schedule rolled out in one go, from scratch: bit for bit the kept episode
     env = HumanoidEnv(1, nthread=1)
     ref = Reference.from_clip(clip, env.model)
@@ -208,7 +218,8 @@ def test_a_rewind_goes_on_from_a_checkpoint_before_the_failure_as_one_continuous
     actions = []
     with one_blas_thread():  # as the tracker computes, whatever this process's BLAS threads
         for k in range(ref.num_frames - 1):
-            actions.append(experts[int(k >= at)].act(ref, k, env.qpos[0], env.qvel[0]))
+            driver = [e for start, e in schedule if start <= k][-1]
+            actions.append(experts[driver].act(ref, k, env.qpos[0], env.qvel[0]))
             states.append(env.step(np.clip(actions[-1] + noise[k], -np.pi, np.pi)[None]).states[0])
     np.testing.assert_array_equal(ep.states, np.asarray(states[:-1], np.float32))
     np.testing.assert_array_equal(ep.actions, np.asarray(actions, np.float32))

@@ -111,7 +111,9 @@ def test_smoke_pipeline_interrupted_then_resumed_gives_the_same_hashes(tmp_path)
 def test_tables_hash_follows_the_values_not_the_machines_speed(tmp_path):
     table = tmp_path / "tables" / "cpu" / "physics_comparison.csv"
     table.parent.mkdir(parents=True)
-    head = "row,seeds,jerk_mm_per_frame3_mean,jerk_mm_per_frame3_ci,real_time_factor_mean,real_time_factor_ci\n"
+    head = (
+        "row,seeds,jerk_mm_per_frame3_mean,jerk_mm_per_frame3_ci,real_time_factor_mean,real_time_factor_ci\n"
+    )
     table.write_text(head + "MIND,1,3.05,0.20,7.867,\n")
     first = rp._tables_hash(tmp_path)
     table.write_text(head + "MIND,1,3.05,0.20,5.780,\n")  # the same rollouts timed on a busier machine

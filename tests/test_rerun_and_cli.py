@@ -53,6 +53,8 @@ def test_sim_check_writes_summary_and_rrd(tmp_path, capsys):
     assert summary["max_penetration_mm"] < 2.0
     prov = summary["provenance"]
     assert prov["config"]["seconds"] == 1.0 and prov["seed"] == 0 and prov["code_version"]
+    # the simulator's numbers depend on the CPU's kernels too: the file says which ran
+    assert prov["numerics"]["machine"] and prov["numerics"]["cpu"]
     assert (tmp_path / "rollout.rrd").stat().st_size > 10_000
     assert "state_dim" in capsys.readouterr().out
 
