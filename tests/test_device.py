@@ -73,11 +73,12 @@ def test_cpu_trainings_are_the_ones_before_devices_existed(tmp_path):
         "uniphys": {**{"model." + k: v for k, v in u["model"].items()}, **{"vae." + k: v for k, v in u["vae"].items()}},
         "evaluator": torch.load(tmp_path / "ev" / "evaluator.pt", weights_only=True)["model"],
     }  # fmt: skip
+    # bit for bit on the machine that recorded it; other CPUs round differently (an AVX2 AMD
+    # EPYC: PDP 1.6e-7, UniPhys 6e-6, the evaluator's 3 contrastive epochs 2.1e-4 at most),
+    # while a plumbing change (another draw, dtype or init) moves the weights by about their
+    # own scale (1). Only the evaluator's bound is wider than the 1e-5 the test began with.
+    atol = {"pdp": 1e-5, "uniphys": 1e-5, "evaluator": 1e-3}
     for part, weights in ref.items():
         assert set(got[part]) == set(weights), part
         for key, value in weights.items():
-            # bit for bit on the machine that recorded it; other CPUs round differently (an
-            # AVX2 AMD EPYC: PDP 1.6e-7, UniPhys 6e-6, the evaluator's 3 contrastive epochs
-            # 2.1e-4 at most), while a plumbing change (another draw, dtype or init) moves the
-            # weights by about their own scale (1)
-            torch.testing.assert_close(got[part][key], value, rtol=0, atol=1e-3, msg=f"{part}.{key}")
+            torch.testing.assert_close(got[part][key], value, rtol=0, atol=atol[part], msg=f"{part}.{key}")
