@@ -27,7 +27,7 @@ import torch
 def measure(data_dir: str, configs: list[str], reps: int, seed: int = 0) -> dict:
     from harness.config import load
     from harness.data.episodes import load_dataset
-    from harness.method_commands import config_path
+    from harness.resolve import config_path
     from methods.mind.config import MINDConfig
     from methods.mind.train import Trainer
 

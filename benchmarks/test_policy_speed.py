@@ -19,7 +19,7 @@ import torch
 
 from harness.config import load
 from harness.data.windows import Normalizer
-from harness.method_commands import config_path
+from harness.resolve import config_path
 from harness.rollout.loop import Item, rollout
 from harness.text import load_backbone
 from methods.common.text import TokenCache
@@ -32,7 +32,7 @@ _CACHE = {}
 
 
 def _pdp_policy(name: str):
-    from methods.common.normalize import MinMax
+    from harness.data.normalize import MinMax
     from methods.pdp.config import PDPConfig
     from methods.pdp.model import PDPModel
     from methods.pdp.policy import PDPPolicy

@@ -53,11 +53,11 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The whole parser; ``argv`` (the command line to parse) picks the method whose own
     sampling options ``harness run`` lists."""
     from evaluators import commands as evaluator_commands
-    from harness import generate, method_commands, reproduce, snap, sweep, tables
+    from harness import generate, method_commands, snap
     from harness.expert import commands as expert_commands
     from harness.motion import commands as motion_commands
-    from harness.rollout import render
-    from harness.sim import commands as sim_commands
+    from harness.pipeline import reproduce, sweep, tables
+    from harness.rollout import render, sim_commands
 
     parser = argparse.ArgumentParser(
         prog="harness",

@@ -131,9 +131,9 @@ def run_generate(opts: GenerateOptions) -> dict:
 def _run_generate(opts: GenerateOptions) -> dict:
     from evaluators.evaluator import Evaluator
     from evaluators.judge import Judge
-    from harness.method_commands import check_sampling, default_checkpoint, default_evaluator
-    from harness.methods import load_method, method_label
+    from harness.methods import capable
     from harness.provenance import provenance
+    from harness.resolve import default_evaluator, resolve_policy
     from harness.rollout.loop import Item, rollout
     from harness.rollout.replay import log_rollout_set
     from harness.rollout.store import load_rollouts, write_rollouts
@@ -142,15 +142,9 @@ def _run_generate(opts: GenerateOptions) -> dict:
     t0 = time.perf_counter()
     if opts.reps < 1:
         raise ValueError(f"--reps must be >= 1, got {opts.reps}")
-    cls = load_method(opts.method)
-    check_sampling(cls, opts.sampling)
-    ckpt = Path(opts.ckpt) if opts.ckpt else default_checkpoint(opts.method)
-    if ckpt is None:
-        raise ValueError(
-            f"no {opts.method} checkpoint: pass --ckpt, or train one with `harness train --method {opts.method}`"
-        )
-    policy = cls.load(ckpt, **opts.sampling)
-    if any(p.switches for p in opts.prompts) and not getattr(policy, "can_change_text", False):
+    resolved = resolve_policy(opts.method, opts.ckpt, opts.sampling)
+    policy, ckpt = resolved.policy, resolved.checkpoint
+    if any(p.switches for p in opts.prompts) and not capable(policy, "can_change_text"):
         raise ValueError(
             f"method {opts.method} cannot change its text mid-episode, so it cannot follow a caption sequence"
         )
@@ -178,7 +172,7 @@ def _run_generate(opts: GenerateOptions) -> dict:
         policy, [items] * opts.reps, batch=opts.batch, seed=opts.seed, group="main", progress=opts.progress
     )
     out = Path(opts.out)
-    write_rollouts(out, rolls, {"method": opts.method, "label": method_label(opts.method), "checkpoint": str(ckpt),
+    write_rollouts(out, rolls, {"method": opts.method, "label": resolved.label, "checkpoint": str(ckpt),
                                 "generated": True, "config": policy.checkpoint.get("config"),
                                 "data_hash": policy.checkpoint.get("data_hash"), "sampling": dict(policy.options),
                                 "provenance": prov})  # fmt: skip
@@ -231,7 +225,7 @@ def _run_generate(opts: GenerateOptions) -> dict:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from harness.method_commands import _method_options
+    from harness.resolve import sampling_given
 
     torch_threads()
     if args.interactive:
@@ -248,11 +242,7 @@ def _main(args: argparse.Namespace) -> int:
         prompts = read_prompts(args.texts, args.seconds)
     else:
         prompts = [make_prompt(args.text or [], args.at or [], args.seconds, "the command line")]
-    sampling = {
-        o.name: getattr(args, o.name)
-        for o in _method_options(args.method)
-        if getattr(args, o.name) is not None
-    }
+    sampling = sampling_given(args)
     opts = GenerateOptions(tuple(prompts), args.method, args.ckpt, args.evaluator, args.no_evaluator, args.reps,
                            args.seed, args.batch, args.out, sampling, not args.quiet, args.device, args.snap,
                            args.vocabulary)  # fmt: skip
@@ -264,8 +254,8 @@ def _main(args: argparse.Namespace) -> int:
 
 
 def add_parser(sub, argv: list[str] | None = None) -> None:
-    from harness.method_commands import _method_from_argv, _method_options
     from harness.methods import method_help
+    from harness.resolve import add_sampling_flags
 
     p = sub.add_parser(
         "generate",
@@ -313,8 +303,5 @@ def add_parser(sub, argv: list[str] | None = None) -> None:
     )
     add_device_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    method = _method_from_argv(argv)
-    options = p.add_argument_group(f"sampling options of method {method}")
-    for o in _method_options(method):
-        options.add_argument(o.flag, type=o.type, metavar=o.metavar, help=o.help)
+    add_sampling_flags(p, argv)
     p.set_defaults(func=_main)

@@ -61,8 +61,8 @@ def _run_interactive(args: argparse.Namespace) -> int:
     import rerun as rr
     import torch
 
-    from harness.method_commands import _method_options, check_sampling, default_checkpoint
-    from harness.methods import load_method
+    from harness.methods import capable
+    from harness.resolve import resolve_policy, sampling_given
     from harness.rollout.loop import act
     from harness.sim.env import HumanoidEnv
     from harness.sim.skeleton import BODY_NAMES
@@ -70,20 +70,9 @@ def _run_interactive(args: argparse.Namespace) -> int:
     from harness.text import check_caption
     from harness.viz.rerun_log import _log_geoms
 
-    cls = load_method(args.method)
-    sampling = {
-        o.name: getattr(args, o.name)
-        for o in _method_options(args.method)
-        if getattr(args, o.name) is not None
-    }
-    check_sampling(cls, sampling)
-    ckpt = Path(args.ckpt) if args.ckpt else default_checkpoint(args.method)
-    if ckpt is None:
-        raise ValueError(
-            f"no {args.method} checkpoint: pass --ckpt, or train one with `harness train --method {args.method}`"
-        )
-    policy = cls.load(ckpt, **sampling)
-    if not getattr(policy, "can_change_text", False):
+    resolved = resolve_policy(args.method, args.ckpt, sampling_given(args))
+    policy, ckpt = resolved.policy, resolved.checkpoint
+    if not capable(policy, "can_change_text"):
         raise ValueError(
             f"method {args.method} cannot change its text mid-episode, so it cannot run interactively"
         )

@@ -19,44 +19,7 @@ from harness.cli_args import (
     torch_threads,
 )
 from harness.io import write_json_atomic
-
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs"
-#: small checkpoints produced by the project's own commands (see checkpoints/README.md)
-SHIPPED = ROOT / "checkpoints"
-
-
-def config_path(method: str, config: str) -> Path:
-    """``cpu`` / ``paper`` (or any name) -> configs/<method>/<name>.toml; else a file path."""
-    if config.endswith(".toml") or "/" in config:
-        return Path(config)
-    path = CONFIGS / method / f"{config}.toml"
-    if not path.is_file():
-        known = sorted(p.stem for p in (CONFIGS / method).glob("*.toml"))
-        raise ValueError(
-            f"no config {config!r} for {method}: {path} does not exist; known: {', '.join(known)}"
-        )
-    return path
-
-
-def _first_existing(*paths: Path) -> Path | None:
-    return next((p for p in paths if p.exists()), None)
-
-
-def default_evaluator() -> Path | None:
-    return _first_existing(Path("runs/evaluator/evaluator.pt"), SHIPPED / "evaluator" / "evaluator.pt")
-
-
-def default_checkpoint(method: str, config: str = "cpu") -> Path | None:
-    """runs/<method>/<config>/model.pt, else the shipped one; a method that runs another's
-    checkpoint (plan_track: the CLoSD planner's) names it as ``checkpoint_method``."""
-    from harness.methods import trained_method
-
-    try:
-        method = trained_method(method)
-    except ValueError:
-        pass
-    return _first_existing(Path(f"runs/{method}/{config}/model.pt"), SHIPPED / method / config / "model.pt")
+from harness.resolve import add_sampling_flags, config_path, default_evaluator, resolve_policy, sampling_given
 
 
 @dataclass(frozen=True)
@@ -189,15 +152,16 @@ class RunOptions:
     rrd_rollouts: int = 16
     progress: bool = True
     device: str = "cpu"  # harness.device: cpu | cuda | cuda:N | auto
+    perturb: str | None = None  # pushes, harness.rollout.perturb: "push:dv=0.5,every=2" (None: none)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunOptions:
-        given = {o.name: getattr(args, o.name) for o in _method_options(args.method)}
         return cls(
             method=args.method, ckpt=args.ckpt, out=args.out, protocol=args.protocol, reps=args.reps,
-            evaluator=args.evaluator, sampling={k: v for k, v in given.items() if v is not None}, batch=args.batch,
+            evaluator=args.evaluator, sampling=sampling_given(args), batch=args.batch,
             seed=args.seed, max_items=args.max_items, mm_texts=args.mm_texts, mm_gens=args.mm_gens,
             split=args.split, data=args.data, progress=not args.quiet, device=args.device,
+            perturb=getattr(args, "perturb", None),
         )  # fmt: skip
 
     @property
@@ -216,31 +180,6 @@ class RunOptions:
         return Protocol(f"{base.name} (modified)", reps, mm_texts, mm_gens, "")
 
 
-def check_sampling(cls, sampling: dict) -> None:
-    """Sampling options given to method ``cls``: its own, within their bounds."""
-    declared = {o.name: o for o in cls.sampling_options}
-    unknown = sorted(set(sampling) - set(declared))
-    if unknown:
-        raise ValueError(
-            f"method {cls.name} has no {', '.join(unknown)} setting; its own: {', '.join(declared) or 'none'}"
-        )
-    for name, value in sampling.items():
-        o = declared[name]
-        if o.minimum is not None and value < o.minimum:
-            raise ValueError(f"{o.flag} {value}: must be >= {o.minimum:g}")
-
-
-def _method_options(method: str) -> tuple:
-    """The sampling options ``method`` declares (none for an unknown method: the command
-    then says it is unknown)."""
-    from harness.methods import load_method
-
-    try:
-        return tuple(load_method(method).sampling_options)
-    except ValueError:
-        return ()
-
-
 def run_method(opts: RunOptions) -> dict:
     """Roll out the test captions (or, with ``split="val"``, the validation captions of
     ``data``) from the neutral pose, save the rollouts, evaluate them, and write
@@ -255,7 +194,6 @@ def run_method(opts: RunOptions) -> dict:
 def _run_method(opts: RunOptions) -> dict:
     from evaluators.commands import run_eval
     from evaluators.evaluator import Evaluator
-    from harness.methods import load_method, method_label
     from harness.provenance import provenance
     from harness.rollout.loop import caption_draws, rollout
     from harness.rollout.replay import log_rollout_set
@@ -268,20 +206,17 @@ def _run_method(opts: RunOptions) -> dict:
         raise ValueError(f"--mm-texts must be >= 0, got {protocol.mm_texts}")
     if opts.split not in ("test", "val"):
         raise ValueError(f"--split {opts.split!r}: 'test' or 'val'")
+    from harness.rollout.perturb import parse_perturb
+
+    push = parse_perturb(opts.perturb)  # a bad spec fails here, naming its field
     t0 = time.perf_counter()
     method = opts.method
-    cls = load_method(method)
-    check_sampling(cls, opts.sampling)
-    ckpt_path = Path(opts.ckpt) if opts.ckpt else default_checkpoint(method)
-    if ckpt_path is None:
-        raise ValueError(
-            f"no {method} checkpoint: pass --ckpt, or train one with `harness train --method {method}`"
-        )
     found = default_evaluator()
     ev_dir = Path(opts.evaluator) if opts.evaluator else (found.parent if found else None)
     if ev_dir is None:
         raise ValueError("no evaluator: pass --evaluator, or train one with `harness train-evaluator`")
-    policy = cls.load(ckpt_path, **opts.sampling)
+    resolved = resolve_policy(method, opts.ckpt, opts.sampling)
+    policy, ckpt_path = resolved.policy, resolved.checkpoint
     ev = Evaluator.load(ev_dir)
     reference = None
     if opts.split == "val":
@@ -296,20 +231,24 @@ def _run_method(opts: RunOptions) -> dict:
     recorded = {k: v for k, v in asdict(opts).items() if k not in ("progress", "rrd_rollouts")}
     if opts.device == "cpu":  # recorded where it is not the default
         recorded.pop("device")
-    recorded.update(checkpoint=str(ckpt_path), evaluator=str(ev_dir), protocol=protocol.to_dict(),
+    if push is None:  # likewise: a run without pushes records what it always did
+        recorded.pop("perturb")
+    else:
+        recorded["perturb"] = push.to_dict()
+    recorded.update(checkpoint=str(ckpt_path) if ckpt_path else None, evaluator=str(ev_dir), protocol=protocol.to_dict(),
                     data=opts.data if opts.split == "val" else None)  # fmt: skip
     prov = provenance(recorded, policy.checkpoint.get("data_hash"), opts.seed)
     rolls = rollout(policy, caption_draws(items, protocol.reps, opts.seed), batch=opts.batch, seed=opts.seed,
-                    progress=opts.progress)  # fmt: skip
+                    progress=opts.progress, perturb=push)  # fmt: skip
     if protocol.mm_texts > 0:
         pick = np.random.default_rng([opts.seed, 11]).choice(len(items), min(protocol.mm_texts, len(items)),
                                                               replace=False)  # fmt: skip
         chosen = caption_draws([items[i] for i in np.sort(pick)], 1, opts.seed + 1)[0]
         rolls += rollout(policy, [chosen] * protocol.mm_gens, batch=opts.batch, seed=opts.seed, group="mmodality",
-                         progress=opts.progress)  # fmt: skip
+                         progress=opts.progress, perturb=push)  # fmt: skip
     out_dir = opts.out_dir
     write_rollouts(out_dir, rolls, {
-        "method": method, "label": method_label(method), "checkpoint": str(ckpt_path), "config": policy.checkpoint.get("config"),
+        "method": method, "label": resolved.label, "checkpoint": str(ckpt_path) if ckpt_path else None, "config": policy.checkpoint.get("config"),
         "data_hash": policy.checkpoint.get("data_hash"), "sampling": dict(policy.options), "provenance": prov,
         "split": opts.split, "protocol": protocol.to_dict(),
     })  # fmt: skip
@@ -321,12 +260,18 @@ def _run_method(opts: RunOptions) -> dict:
     )
     summary["split"] = opts.split
     summary["sampling"] = dict(policy.options)  # every option in force, defaults filled in
-    summary["checkpoint"] = str(ckpt_path)
+    summary["checkpoint"] = str(ckpt_path) if ckpt_path else None
+    if ckpt_path is not None and policy.checkpoint.get("history") is not None:
+        from harness.budget import of_checkpoint
+
+        summary["budget"] = of_checkpoint(policy.checkpoint)  # what the rolled-out model's training cost
     summary["rollout_seconds"] = rollout_seconds
     # all envs' simulated time: with rollout_seconds, the real-time factor of the whole run
     summary["simulated_seconds"] = sum(len(r.states) for r in rolls) / 30.0
     summary["wall_seconds"] = time.perf_counter() - t0
     summary["provenance"] = prov
+    if push is not None:
+        summary["perturb"] = {**push.to_dict(), "pushes": sum(len(r.pushes or []) for r in rolls)}
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
 
@@ -357,18 +302,6 @@ def _run_main(args: argparse.Namespace) -> int:
 def _replay_main(args: argparse.Namespace) -> int:
     print(run_replay(args.rollouts, args.out, args.limit, args.rep, args.group))
     return 0
-
-
-def _method_from_argv(argv: list[str] | None) -> str:
-    """The ``--method`` of a command line (default mind), before it is parsed: the run
-    parser's flags are the chosen method's own sampling options."""
-    argv = list(argv or [])
-    for i, a in enumerate(argv):
-        if a == "--method" and i + 1 < len(argv):
-            return argv[i + 1]
-        if a.startswith("--method="):
-            return a.split("=", 1)[1]
-    return "mind"
 
 
 def add_parsers(sub, argv: list[str] | None = None) -> None:
@@ -439,13 +372,13 @@ def add_parsers(sub, argv: list[str] | None = None) -> None:
         "--mm-gens", type=positive_int, metavar="N", help="generations per MModality text (default 30)"
     )
     add_device_argument(run)
+    run.add_argument(
+        "--perturb", metavar="SPEC",
+        help="push every episode: 'push:dv=M_S,every=S' (or its JSON), random horizontal pushes of dv m/s "
+        "on the root, one per EVERY s, drawn from (seed, rep, item): the same for every method (docs/evaluation.md)",
+    )  # fmt: skip
     run.add_argument("--quiet", action="store_true", help="no progress bar")
-    method = _method_from_argv(argv)
-    options = run.add_argument_group(
-        f"sampling options of method {method} (harness run --method NAME --help: another's)"
-    )
-    for o in _method_options(method):
-        options.add_argument(o.flag, type=o.type, metavar=o.metavar, help=o.help)
+    add_sampling_flags(run, argv)
     run.set_defaults(func=_run_main)
 
     rp = sub.add_parser("replay", help="write saved rollouts to a rerun recording with their captions")

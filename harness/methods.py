@@ -28,13 +28,18 @@ A policy with ``needs_sim_state = True`` (one that drives the tracking expert) g
 (B, 75) too. A policy that can change its caption mid-episode has ``can_change_text = True``
 and ``change_text(texts, which)`` (``harness generate``).
 
-A new method is one folder under ``methods/``: config dataclass, model, plugin, one TOML per
-size, and one line in the entry-point group of ``pyproject.toml``.
+Optional capabilities are declared in ``Policy`` with their defaults in ``OPTIONAL`` and read
+with ``capable(policy, name)``. The commands reach this registry through ``harness.resolve``.
+A new method, here or in a package of its own, builds on ``methods.common`` (plugin base,
+config base, the training workspace) and adds one line to an entry-point group: see
+docs/add-a-method.md.
 """
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
+from functools import cache, lru_cache
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Protocol
@@ -42,12 +47,16 @@ from typing import Protocol
 import numpy as np
 
 GROUP = "harness.methods"
-#: methods of this source tree, for a checkout that was never pip-installed
-_BUILTIN = {
-    "mind": "methods.mind.plugin:MIND",
-    "pdp": "methods.pdp.plugin:PDP",
-    "uniphys": "methods.uniphys.plugin:UniPhys",
-}
+
+
+@lru_cache(maxsize=1)
+def builtin_methods() -> dict[str, str]:
+    """The methods of this source tree: the ``harness.methods`` entry points its
+    pyproject.toml declares (the one list), for a checkout that was never pip-installed."""
+    path = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    if not path.is_file():  # an installed copy without its source tree: the entry points say
+        return {}
+    return dict(tomllib.loads(path.read_text())["project"]["entry-points"].get(GROUP, {}))
 
 
 @dataclass(frozen=True)
@@ -77,6 +86,21 @@ class Policy(Protocol):
     def act(self, state_history: np.ndarray) -> np.ndarray:
         """(B, history, 358) raw states, oldest first -> (B, chunk, 69) PD targets."""
 
+    # optional capabilities: a policy that lacks one has the default of ``OPTIONAL``, read
+    # through ``capable(policy, name)``
+    needs_sim_state: bool  # act(state_history, qpos, qvel): it drives the tracking expert
+    can_change_text: bool  # change_text(texts, which): captions switched mid-episode
+    needs_items: bool  # begin_items(items) before begin: the episodes' own items (clip ids)
+
+
+#: the optional capabilities of a ``Policy`` and their defaults
+OPTIONAL = {"needs_sim_state": False, "can_change_text": False, "needs_items": False}
+
+
+def capable(policy, name: str) -> bool:
+    """Whether ``policy`` has optional capability ``name`` (``OPTIONAL``'s default if it says nothing)."""
+    return bool(getattr(policy, name, OPTIONAL[name]))
+
 
 class Method(Protocol):
     name: str
@@ -101,7 +125,7 @@ class Method(Protocol):
 
 def available_methods() -> dict[str, str]:
     """Registry name -> 'module:attr'."""
-    found = dict(_BUILTIN)
+    found = dict(builtin_methods())
     found.update({ep.name: ep.value for ep in entry_points(group=GROUP)})
     return found
 
@@ -109,7 +133,7 @@ def available_methods() -> dict[str, str]:
 def trained_method(name: str) -> str:
     """The method whose training ``name`` rolls out: its own, or the one it names as
     ``checkpoint_method`` (plan_track rolls out the CLoSD planner)."""
-    return getattr(load_method(name), "checkpoint_method", name)
+    return getattr(load_method(name), "checkpoint_method", None) or name
 
 
 def method_label(name: str) -> str:
@@ -122,7 +146,10 @@ def method_help() -> str:
     return f"one of: {', '.join(sorted(available_methods()))} (default mind)"
 
 
+@cache
 def load_method(name: str) -> type[Method]:
+    """The plugin class registered as ``name``, imported once per process (every command
+    and helper that asks again gets the same class)."""
     import importlib
 
     methods = available_methods()

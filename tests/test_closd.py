@@ -149,7 +149,7 @@ def test_kinematic_states_of_a_tracked_episode_match_its_simulated_ones(collecte
 
 
 def test_open_loop_plans_for_the_domain_gap(trained):
-    from evaluators.domain_gap import plan_episodes
+    from studies.domain_gap import plan_episodes
 
     plans = plan_episodes(PlanTrack.load(trained), ["a person walks", "a person bows"], [70, 20], seed=0)
     assert [p.shape for p in plans] == [(70, 76), (20, 76)] and all(np.isfinite(p).all() for p in plans)

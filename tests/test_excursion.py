@@ -1,13 +1,13 @@
-"""``python -m evaluators.excursion``: how far out each family goes, a run against Phys-GT."""
+"""``python -m studies.excursion``: how far out each family goes, a run against Phys-GT."""
 
 import json
 
 import numpy as np
 import pytest
 
-from evaluators.excursion import MIN_REFERENCE_M, compare, main
 from evaluators.physics import root_excursion
 from harness.rollout.store import Rollout, write_rollouts
+from studies.excursion import MIN_REFERENCE_M, compare, main
 from tests.test_evaluator import make_dataset
 
 
@@ -77,7 +77,7 @@ def test_excursion_cuts_a_fall_compares_with_physgt_and_leaves_in_place_families
     saved = json.loads((tmp_path / "e.json").read_text())
     assert saved["by_family"] == out and saved["margin_s"] == 0.5
     assert saved["provenance"]["data_hash"] == data.data_hash
-    assert saved["provenance"]["command"].startswith("python -m evaluators.excursion ")
+    assert saved["provenance"]["command"].startswith("python -m studies.excursion ")
     assert f"| {fam} | 1/3 | 0.20 |" in table
     with pytest.raises(SystemExit):
         main([str(tmp_path / "nothing"), "--physgt", str(tmp_path / "physgt")])

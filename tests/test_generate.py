@@ -198,7 +198,7 @@ def test_interactive_session_through_a_pseudo_terminal(setup, tmp_path):
 
 
 def test_phrasings_accuracy_is_the_share_of_rollouts_nearest_their_family(setup, tmp_path):
-    from harness.phrasings import measure, read_phrasings
+    from studies.phrasings import measure, read_phrasings
 
     root, ckpt = setup
     f = tmp_path / "p.toml"

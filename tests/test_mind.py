@@ -327,7 +327,7 @@ def test_clip_text_encoder_from_a_local_directory(data, tmp_path):
 def test_bad_method_config_and_checkpoint_are_clear_errors(trained, tmp_path, capsys):
     assert "mind" in available_methods()
     code, err = _exit(["run", "--method", "nope"], capsys)
-    assert code == 2 and "unknown method 'nope'; known: closd, mind, pdp, plan_track, uniphys" in err
+    assert code == 2 and "unknown method 'nope'; known: closd, " in err and ", mind, pdp, plan_track, " in err
     code, err = _exit(["train", "--method", "mind", "--config", "nope"], capsys)
     assert code == 2 and "no config 'nope'" in err and "cpu" in err and "paper" in err
     code, err = _exit(["train", "--method", "mind", "--set", "widht=3"], capsys)
@@ -491,7 +491,7 @@ def test_elapsed_time_is_the_windows_frame_in_training_and_counted_by_the_policy
 
 
 def test_teacher_forcing_tells_a_clocked_policy_each_windows_frame(tmp_path):
-    from evaluators.teacher_forced import action_error, windows
+    from studies.teacher_forced import action_error, windows
 
     data = _acting_dataset(tmp_path / "physgt")
     win = windows(data, "val", 32, 16, 4, seed=0)
@@ -591,7 +591,7 @@ def _acting_dataset(root):
 
 
 def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained, tmp_path, capsys):
-    from evaluators.teacher_forced import action_error, main, windows
+    from studies.teacher_forced import action_error, main, windows
 
     data = _acting_dataset(tmp_path / "physgt")
     win = windows(data, "val", 24, 16, 4, seed=0)
@@ -606,7 +606,7 @@ def test_teacher_forced_error_is_zero_for_the_expert_and_finite_for_mind(trained
     assert main(["--ckpt", str(trained), "--data", str(data.root), "--windows", "8", "--out", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["windows"] == 8 and np.isfinite(res["rms_rad"]) and res["rms_rad"] > 0
-    assert res["provenance"]["command"].startswith("python -m evaluators.teacher_forced --ckpt")
+    assert res["provenance"]["command"].startswith("python -m studies.teacher_forced --ckpt")
     with pytest.raises(SystemExit) as exc:  # bad input: a message naming it, exit 2
         main(["--ckpt", str(tmp_path / "none.pt"), "--data", str(data.root)])
     assert exc.value.code == 2 and "none.pt: no checkpoint here" in capsys.readouterr().err

@@ -7,7 +7,7 @@ import torch
 
 from harness.cli import main
 from harness.config import ConfigError, load
-from harness.method_commands import config_path
+from harness.resolve import config_path
 from harness.rollout.loop import Item, rollout
 from methods.common import checkpoint as ck
 from methods.common.diffusion import Diffusion

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from harness import reproduce as rp
 from harness.cli import main
+from harness.pipeline import reproduce as rp
 
 
 def test_dry_run_lists_every_stage_with_its_commands_defaults(tmp_path, capsys):
@@ -79,9 +79,9 @@ def test_smoke_pipeline_end_to_end_second_call_is_a_no_op(tmp_path):
     summary = json.loads((out / "run" / "mind" / "summary.json").read_text())
     assert summary["protocol"]["reps"] == 2 and "top3" in summary["metrics"]
     # the tables stage adopts every training and run (the smoke profile is the comparison
-    # sweep's): only the Phys-GT row's physics is computed
+    # sweep's): only the Phys-GT row's physics and the stand-still row (no training) are computed
     tables = json.loads((out / "tables" / "smoke" / "comparison.json").read_text())
-    assert tables["ran"] == 1 and len(tables["adopted"]) == 9
+    assert tables["ran"] == 2 and len(tables["adopted"]) == 9
     assert "| MIND |" in (out / "tables" / "smoke" / "comparison.md").read_text()
     t0 = time.perf_counter()
     log = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout

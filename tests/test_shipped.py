@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from harness.method_commands import SHIPPED
+from harness.resolve import SHIPPED
 
 EV, MIND_CKPT = SHIPPED / "evaluator", SHIPPED / "mind" / "cpu" / "model.pt"
 pytestmark = pytest.mark.skipif(not MIND_CKPT.exists(), reason="no shipped checkpoints in this checkout")
@@ -55,8 +55,8 @@ def test_shipped_checkpoint_is_its_cpu_config(method):
     from dataclasses import asdict
 
     from harness.config import load
-    from harness.method_commands import config_path
     from harness.methods import load_method
+    from harness.resolve import config_path
 
     trained = json.loads((SHIPPED / method / "cpu" / "summary.json").read_text())["config"]
     resolved = asdict(load(load_method(method).config_class, config_path(method, "cpu"), {}))

@@ -8,8 +8,8 @@ import shutil
 import pytest
 
 from harness.cli import main
-from harness.sweep import plan
-from harness.sweep_file import read_sweep
+from harness.pipeline.sweep import plan
+from harness.pipeline.sweep_file import read_sweep
 from tests.test_evaluator import make_dataset
 
 SWEEPS = "configs/sweeps"
@@ -111,13 +111,16 @@ def test_plan_track_rolls_out_the_closd_planner_trained_once(ready, tmp_path):
 
 
 def test_jobs_run_as_chains_a_training_then_the_runs_of_its_checkpoint(ready, tmp_path):
-    from harness.sweep import _chains
+    from harness.pipeline.sweep import _chains
 
     jobs = plan(read_sweep("comparison"), "smoke", ready / "physgt", ready / "evaluator", tmp_path / "cache")
     chains = _chains(jobs)
     assert sorted(id(j) for c in chains for j in c) == sorted(id(j) for j in jobs)  # each job once
     assert [j.kind for j in chains[0]] == ["physgt"]
     for chain in chains[1:]:
+        if chain[0].kind == "run" and "--ckpt" not in chain[0].argv:  # a reference row (stand): no training
+            assert len(chain) == 1
+            continue
         assert chain[0].kind == "train" and [j.kind for j in chain[1:]] == ["run"] * (len(chain) - 1)
         assert all(j.argv[4] == str(chain[0].out / "model.pt") for j in chain[1:])
     closd = next(c for c in chains if c[0].argv[:3] == ("train", "--method", "closd"))
@@ -142,7 +145,7 @@ def test_a_row_of_another_evaluator_is_refused(ready, tmp_path):
 
 
 def test_reuse_adopts_the_pipeline_stages_that_are_exactly_a_cells_jobs(ready, tmp_path, capsys):
-    from harness import reproduce as rp
+    from harness.pipeline import reproduce as rp
 
     runs = tmp_path / "runs"  # a reproduce output: its data and evaluator given, MIND's two stages run
     shutil.copytree(ready / "physgt", runs / "physgt")
@@ -178,3 +181,23 @@ def test_reuse_adopts_the_pipeline_stages_that_are_exactly_a_cells_jobs(ready, t
     capsys.readouterr()
     assert main(["sweep", "comparison", *args, "--only", "physgt,mind"]) == 0
     assert capsys.readouterr().out.count(": cached") == 3
+
+
+def test_a_dry_run_before_the_pipeline_lists_every_job_and_what_makes_its_inputs(tmp_path, capsys):
+    """On a fresh clone (no dataset, no evaluator) a dry run still lists the sweep's jobs and
+    names each missing input with the command that makes it; a real run stops, naming them."""
+    args = ["sweep", "comparison", "--data", str(tmp_path / "physgt"), "--evaluator", str(tmp_path / "ev"),
+            "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "tables")]  # fmt: skip
+    assert main([*args, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert f"needs --data {tmp_path / 'physgt'} (the Phys-GT dataset): made by `harness reproduce --out {tmp_path} --until physgt`" in out
+    assert f"made by `harness reproduce --out {tmp_path} --until evaluator`" in out
+    cells = {c.name for c in read_sweep("comparison").cells}
+    listed = {line.split("] ")[1].split(" seed")[0] for line in out.splitlines() if "to do, once" in line}
+    assert listed and listed <= cells and "mind" in listed
+    assert not (tmp_path / "cache").exists()  # nothing run, nothing written
+    from harness.pipeline.sweep import run_sweep
+
+    with pytest.raises(ValueError, match="until evaluator"):
+        run_sweep("comparison", data=str(tmp_path / "physgt"), evaluator=str(tmp_path / "ev"),
+                  cache=str(tmp_path / "cache"), out=str(tmp_path / "tables"))  # fmt: skip

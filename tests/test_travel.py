@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from evaluators.travel import locomotion_families, main, travel
+from studies.travel import locomotion_families, main, travel
 
 
 def test_travel_averages_the_locomotion_families_and_lists_those_that_all_fell(tmp_path, capsys):

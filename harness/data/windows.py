@@ -1,6 +1,7 @@
 """Training-time readers of a finalized dataset: fixed-size windows around each frame
 (``WindowDataset``), whole normalised sequences (``whole_sequences``), and the normaliser
-both use (``normalizer``), which methods use to invert their outputs.
+both use (``normalizer``, on the maps of ``harness.data.normalize``), which methods use to
+invert their outputs.
 
 Normalisation (statistics from ``stats.json``, i.e. the train split):
 
@@ -18,6 +19,7 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
+from harness.data.normalize import MinMax, ZScore
 
 RANGE_EPS = 1e-6
 _M64 = (1 << 64) - 1
@@ -39,66 +41,37 @@ def _mix(*values: int) -> int:
 
 
 class Normalizer:
-    """State z-score and action [-1, 1] min-max maps and their inverses.
-
-    Works on numpy arrays (computed in float64, returned in the input's float dtype, float32
-    for non-float input) and on torch tensors (computed in the tensor's dtype and device).
-    The last axis must be the state (358) or action (69) dimension.
-    """
+    """The dataset's state z-score and action [-1, 1] min-max maps and their inverses
+    (``harness.data.normalize``), numpy results in the input's float dtype (float32 for
+    non-float input), torch results in the tensor's dtype and device. The last axis must be
+    the state (358) or action (69) dimension."""
 
     def __init__(self, state_mean, state_std, action_min, action_max):
-        self.state_mean = np.asarray(state_mean, dtype=np.float64)
-        self.state_std = np.asarray(state_std, dtype=np.float64)
-        a_min = np.asarray(action_min, dtype=np.float64)
-        a_max = np.asarray(action_max, dtype=np.float64)
-        span = a_max - a_min
-        flat = span < RANGE_EPS
-        self.action_min, self.action_max = a_min, a_max
-        self.action_scale = np.where(flat, 1.0, 2.0 / np.where(flat, 1.0, span))
-        self.action_offset = np.where(flat, -a_min, -1.0 - self.action_scale * a_min)
-        self._torch_cache: dict = {}
+        self.state = ZScore(state_mean, state_std)
+        self.action = MinMax(action_min, action_max, RANGE_EPS)
 
     @classmethod
     def from_stats(cls, stats: dict) -> Normalizer:
         return cls(stats["state_mean"], stats["state_std"], stats["action_min"], stats["action_max"])
 
-    def _param(self, name: str, like: torch.Tensor) -> torch.Tensor:
-        key = (name, like.dtype, like.device)
-        if key not in self._torch_cache:
-            self._torch_cache[key] = torch.as_tensor(
-                getattr(self, name), dtype=like.dtype, device=like.device
-            )
-        return self._torch_cache[key]
-
     @staticmethod
-    def _np(x) -> tuple[np.ndarray, np.dtype]:
+    def _cast(f, x):
+        if isinstance(x, torch.Tensor):
+            return f(x)
         x = np.asarray(x)
-        dtype = x.dtype if np.issubdtype(x.dtype, np.floating) else np.dtype(np.float32)
-        return x.astype(np.float64), dtype
+        return f(x).astype(x.dtype if np.issubdtype(x.dtype, np.floating) else np.float32)
 
     def norm_state(self, s):
-        if isinstance(s, torch.Tensor):
-            return (s - self._param("state_mean", s)) / self._param("state_std", s)
-        x, dtype = self._np(s)
-        return ((x - self.state_mean) / self.state_std).astype(dtype)
+        return self._cast(self.state, s)
 
     def denorm_state(self, s):
-        if isinstance(s, torch.Tensor):
-            return s * self._param("state_std", s) + self._param("state_mean", s)
-        x, dtype = self._np(s)
-        return (x * self.state_std + self.state_mean).astype(dtype)
+        return self._cast(self.state.inverse, s)
 
     def norm_action(self, a):
-        if isinstance(a, torch.Tensor):
-            return a * self._param("action_scale", a) + self._param("action_offset", a)
-        x, dtype = self._np(a)
-        return (x * self.action_scale + self.action_offset).astype(dtype)
+        return self._cast(self.action, a)
 
     def denorm_action(self, a):
-        if isinstance(a, torch.Tensor):
-            return (a - self._param("action_offset", a)) / self._param("action_scale", a)
-        x, dtype = self._np(a)
-        return ((x - self.action_offset) / self.action_scale).astype(dtype)
+        return self._cast(self.action.inverse, a)
 
 
 def normalizer(data: PhysDataset | dict) -> Normalizer:

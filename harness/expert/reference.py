@@ -23,7 +23,8 @@ class Reference:
     the constant acceleration that carries qvel[k] to qvel[k + 1]; the last frame
     repeats), body_pos (T, 24, 3) global, com (T, 3) whole-body centre of mass, and
     flights: the (first airborne frame, first frame back on the floor) of every run of
-    frames whose geometry is all more than ``AIRBORNE_M`` above the floor.
+    frames whose geometry is all more than ``AIRBORNE_M`` above the floor, and lowest (T,)
+    that geometry's lowest point.
     """
 
     clip: MotionClip
@@ -34,6 +35,8 @@ class Reference:
     body_pos: np.ndarray
     com: np.ndarray | None = None
     flights: tuple[tuple[int, int], ...] = ()
+    #: (T,) height (m) of the lowest point of the geometry above the floor, per frame
+    lowest: np.ndarray | None = None
 
     @classmethod
     def from_clip(cls, clip: MotionClip, model: mujoco.MjModel, kin: Kinematics | None = None) -> Reference:
@@ -45,13 +48,14 @@ class Reference:
         qacc_next[:-1] = np.diff(qvel, axis=0) * clip.fps
         qacc_next[-1] = qacc_next[-2] if len(qvel) > 1 else 0.0
         pos, mats = kin.forward(clip.root_pos, clip.local_rotations())
-        airborne = kin.lowest_point(pos, mats) > AIRBORNE_M
+        lowest = kin.lowest_point(pos, mats)
+        airborne = lowest > AIRBORNE_M
         edges = np.flatnonzero(np.diff(airborne.astype(np.int8)))
         starts = [int(e) + 1 for e in edges if not airborne[e]]
         flights = tuple(
             (a, next((int(e) + 1 for e in edges if e + 1 > a and airborne[e]), len(pos))) for a in starts
         )
-        return cls(clip, qpos, qvel, qacc, qacc_next, pos, kin.center_of_mass(pos, mats), flights)
+        return cls(clip, qpos, qvel, qacc, qacc_next, pos, kin.center_of_mass(pos, mats), flights, lowest)
 
     @property
     def num_frames(self) -> int:

@@ -7,7 +7,11 @@ are executed before it is called again. A policy with ``needs_sim_state`` (one t
 the tracking expert, which needs the full simulator state) is also given the current qpos
 (B, 76) and qvel (B, 75); the others see only the 358-d states. A fall (root below 0.3 m, ``harness.sim.env``) is
 recorded with its frame; the episode runs on to its length so that every method is measured
-over the same horizon.
+over the same horizon. With ``perturb`` (a ``harness.rollout.perturb.PushSpec``) every episode
+is pushed at the frames and in the directions its schedule draws from (seed, group, rep,
+item), the same for every method and every batching; without it nothing changes.
+A policy with ``needs_items`` (the expert tracking an episode's own clip, ``methods.expert``)
+is told the batch's items (``begin_items(items)``) before ``begin``.
 """
 
 from __future__ import annotations
@@ -18,7 +22,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from harness.methods import Policy
+from harness.methods import Policy, capable
+from harness.rollout.perturb import PushSpec, apply_pushes
 from harness.rollout.store import Rollout
 from harness.sim.env import HumanoidEnv
 from harness.sim.state import ACTION_DIM, STATE_DIM
@@ -60,21 +65,22 @@ def act(policy: Policy, hist: np.ndarray, env: HumanoidEnv) -> np.ndarray:
     """One policy call under the rollout contract: ``hist`` (B, h, 358) states, and for a policy
     with ``needs_sim_state`` (a tracker-based method) also ``env``'s qpos (B, 76) and qvel
     (B, 75); returns its actions as float64 (B, chunk, 69)."""
-    if getattr(policy, "needs_sim_state", False):
+    if capable(policy, "needs_sim_state"):
         return np.asarray(policy.act(hist, env.qpos, env.qvel), dtype=np.float64)
     return np.asarray(policy.act(hist), dtype=np.float64)
 
 
 def rollout(
     policy: Policy, reps: list[list[Item]], batch: int = 64, seed: int = 0, group: str = "main",
-    progress: bool = True, nthread: int = 0,
+    progress: bool = True, nthread: int = 0, perturb: PushSpec | None = None,
 ) -> list[Rollout]:  # fmt: skip
     """Roll out every replication's items in batches of up to ``batch`` envs and return
     one rollout per (rep r, item i), answering ``reps[r][i].caption``, in that order.
 
     Batches are cut from all (rep, item) pairs sorted by episode length (longest first), so
     the envs of a batch end together and no env steps far past its own episode; the
-    policy's randomness is seeded per batch from (seed, group, batch index)."""
+    policy's randomness is seeded per batch from (seed, group, batch index). ``perturb``:
+    pushes (``harness.rollout.perturb``), each episode's drawn from (seed, group, rep, item)."""
     if not reps or not all(reps):
         raise ValueError("no test items to roll out")
     if any(it.frames < 1 for items in reps for it in items):
@@ -110,10 +116,19 @@ def rollout(
         texts = [it.caption for it in part]
         pending = [list(it.switches) for it in part]
         switched: list[list[tuple[int, str]]] = [[(0, it.caption)] for it in part]
-        if any(pending) and not getattr(policy, "can_change_text", False):
+        schedules = [perturb.schedule(it.frames, seed, jobs[j][0], jobs[j][1], group) if perturb else []
+                     for j, it in zip(ids, part, strict=True)]  # fmt: skip
+        due_pushes: dict[int, list] = {}
+        pushed_at: list[list] = [[] for _ in part]  # the pushes applied (a frozen env is not pushed)
+        for k, sched in enumerate(schedules):
+            for p in sched:
+                due_pushes.setdefault(p.frame, []).append((k, p))
+        if any(pending) and not capable(policy, "can_change_text"):
             raise ValueError(f"method {getattr(policy, 'method', type(policy).__name__)} cannot change its text "
                              "mid-episode (a caption sequence needs a policy with change_text)")  # fmt: skip
         with torch.inference_mode():
+            if capable(policy, "needs_items"):
+                policy.begin_items(part)
             policy.begin(texts, s0, _batch_seed(seed, group, b))
             t = 1
             while t < horizon:
@@ -134,8 +149,18 @@ def rollout(
                     if t >= horizon:
                         break
                     step = env.step(actions[:, j])
-                    hist = np.concatenate([hist[:, 1:], step.states[:, None]], axis=1)
-                    states[:, t], pos[:, t], qpos[:, t] = step.states, env.body_positions(), env.qpos
+                    now = step.states
+                    if t in due_pushes:  # between control steps: the pushed state is frame t's
+                        live = [(k, p) for k, p in due_pushes.pop(t) if not env.unstable[k]]
+                        if live:
+                            pushed = apply_pushes(env, live, perturb.dv)
+                            now = now.copy()
+                            rows = [k for k, _ in live]
+                            now[rows] = pushed[rows]
+                            for k, p in live:
+                                pushed_at[k].append(p)
+                    hist = np.concatenate([hist[:, 1:], now[:, None]], axis=1)
+                    states[:, t], pos[:, t], qpos[:, t] = now, env.body_positions(), env.qpos
                     fall[(fall < 0) & step.fallen] = t
                     t += 1
                 done_frames = int(np.minimum(frames, t).sum())
@@ -150,5 +175,7 @@ def rollout(
                 rep=rep, item=item, clip_id=it.clip_id, family=it.family, fallen=bool(fell),
                 fall_frame=int(fall[k]) if fell else -1, segments=switched[k],
             )  # fmt: skip
+            if perturb is not None:
+                done[j].pushes = [(p.frame, p.dx, p.dy) for p in pushed_at[k]]
     bar.close()
     return [done[j] for j in range(len(jobs))]

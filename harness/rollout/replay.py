@@ -48,5 +48,13 @@ def log_rollout_set(
         if segments
         else None
     )
+    pushes, dv = None, 0.0
+    if "pushes" in rows.columns:  # a run with --perturb: each push a text entry and an arrow
+        import json
+
+        pushes = [json.loads(p) for p in rows["pushes"]]
+        dv = float(
+            ((rs.manifest.get("provenance") or {}).get("config") or {}).get("perturb", {}).get("dv", 0.0)
+        )
     return log_rollouts(path, pos, quat, captions, segments=segs, fall_frames=[int(f) for f in rows["fall_frame"]],
-                        root_path=root_path)  # fmt: skip
+                        root_path=root_path, pushes=pushes, push_dv=dv)  # fmt: skip

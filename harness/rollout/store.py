@@ -8,6 +8,9 @@ Directory layout (all arrays float32, rollouts concatenated along the first axis
 * ``rollouts.parquet``  one row per rollout: rollout_id, group (``"main"``: the T2M
   replications; ``"mmodality"``: repeated generations of the same texts), rep, item (the test
   caption it answers), clip_id, family, caption, frames, row_offset, fallen, fall_frame (-1);
+  in a run with pushes (``harness run --perturb``) also ``pushes``: the episode's pushes as
+  JSON, ``[[frame, dx, dy], ...]`` (the unit horizontal direction of each; the size is the
+  manifest's ``perturb.dv``);
 * ``manifest.json`` written last: method, data_hash of the training data, file hashes,
   provenance. Its presence marks a complete directory.
 """
@@ -70,6 +73,8 @@ class Rollout:
     #: [(first frame, caption), ...] when the caption changed during the episode (harness
     #: generate); not stored in the rollout table (generate's summary.json lists them)
     segments: list | None = None
+    #: [(frame, dx, dy), ...] the pushes of a run with ``--perturb`` (None: a run without)
+    pushes: list | None = None
 
 
 def _check(i: int, r: Rollout) -> dict[str, np.ndarray]:
@@ -106,10 +111,16 @@ def write_rollouts(directory: str | Path, rollouts: list[Rollout], manifest: dic
         "fallen": [bool(r.fallen) for r in rollouts],
         "fall_frame": [int(r.fall_frame) for r in rollouts],
     }
+    schema = SCHEMA
+    if any(r.pushes is not None for r in rollouts):  # only then: a run without pushes is unchanged
+        rows["pushes"] = [
+            json.dumps([[int(f), float(x), float(y)] for f, x, y in (r.pushes or [])]) for r in rollouts
+        ]
+        schema = SCHEMA.append(pa.field("pushes", pa.string()))
     if len(set(rows["rollout_id"])) != len(rollouts):
         raise RolloutError(f"{root}: two rollouts share a (group, rep, item)")
     with atomic_path(root / TABLE) as tmp:
-        pq.write_table(pa.Table.from_pydict(rows, schema=SCHEMA), tmp)
+        pq.write_table(pa.Table.from_pydict(rows, schema=schema), tmp)
     files[TABLE] = sha256_file(root / TABLE)
     manifest = {**manifest, "rollouts": len(rollouts), "rows": int(sum(rows["frames"])), "files": files}
     write_json_atomic(root / MANIFEST, manifest)

@@ -62,6 +62,8 @@ def log_rollouts(
     segments: list[list[tuple[int, str]]] | None = None,
     fall_frames: list[int] | None = None,
     root_path: bool = False,
+    pushes: list[list[tuple[int, float, float]]] | None = None,
+    push_dv: float = 0.0,
 ) -> Path:
     """Write rollouts to ``path`` (.rrd), atomically. Returns the path.
 
@@ -75,6 +77,9 @@ def log_rollouts(
         fall_frames: per rollout, the frame it fell at (-1: it did not), logged as
             ``world/env_<k>/fall`` (a text entry and a red marker at the pelvis from then on).
         root_path: also log the pelvis's path over the floor (``world/env_<k>/root_path``).
+        pushes: per rollout, [(frame, dx, dy), ...] its pushes (``harness run --perturb``) of
+            ``push_dv`` m/s, logged as ``world/env_<k>/push`` (a text entry and an arrow at the
+            pelvis at each push frame).
     """
     body_pos = np.asarray(body_pos, dtype=np.float64)
     body_quat = np.asarray(body_quat, dtype=np.float64)
@@ -131,6 +136,16 @@ def log_rollouts(
                     f"{root}/fall_marker",
                     rr.Points3D([body_pos[e, f, 0]], colors=[(220, 30, 30)], radii=[0.08]),
                 )
+            for f, dx, dy in pushes[e] if pushes is not None else []:
+                rec.set_time("frame", sequence=int(f))
+                rec.set_time("time", duration=f / fps)
+                angle = float(np.degrees(np.arctan2(dy, dx)))
+                rec.log(
+                    f"{root}/push",
+                    rr.TextLog(f"push {push_dv:g} m/s toward {angle:.0f} deg at {f / fps:.2f} s"),
+                )
+                rec.log(f"{root}/push_arrow", rr.Arrows3D(origins=[body_pos[e, int(f), 0]],
+                        vectors=[[0.6 * dx, 0.6 * dy, 0.0]], colors=[(240, 160, 20)]))  # fmt: skip
             _log_geoms(rec, root)
             for b, name in enumerate(sk.BODY_NAMES):
                 rec.send_columns(

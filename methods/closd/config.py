@@ -4,13 +4,13 @@ horizon); ``configs/closd/*.toml`` set sizes."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
-from methods.common.config import checker, need_positive
+from methods.common.config import Need, TrainingConfig
 
 
 @dataclass
-class ClosdConfig:
+class ClosdConfig(TrainingConfig):
     # ------------------------------------------------------------ frames
     # the planner works at 30 / frame_step fps (DiP: 20 fps); plans are interpolated to 30 fps
     # for the tracker. Ours: 15 fps, so a 3 s crop is 45 tokens on a CPU
@@ -25,7 +25,6 @@ class ClosdConfig:
     dropout: float = 0.1
     # ------------------------------------------------------------ diffusion (DiP)
     train_steps: int = 10
-    text_encoder: str = "minilm"
     text_dropout: float = 0.1
     guidance: float = 5.0
     # ------------------------------------------------------------ tracker (the harness's expert)
@@ -34,26 +33,20 @@ class ClosdConfig:
     # ------------------------------------------------------------ training (DiP)
     batch: int = 64
     iters: int = 200000
-    lr: float = 1e-4
     weight_decay: float = 0.0
     warmup: int = 100
     ema_decay: float = 0.9999
     grad_clip: float = 1.0
-    checkpoint_every: int = 1000
-    seed: int = 0
 
-    def __post_init__(self) -> None:
-        need = checker("closd")
+    method = "closd"
+    positive = "frame_step width layers heads ffn train_steps"
 
-        need_positive(
-            self, need, "frame_step width layers heads ffn train_steps batch iters checkpoint_every"
-        )
+    def check(self, need: Need) -> None:
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(self.prefix_frames >= 1 and self.horizon_frames >= 1, "prefix and horizon of at least one frame")
         need(abs(self.horizon_s * 30 / self.frame_step - self.horizon_frames) < 1e-6,
              f"horizon_s {self.horizon_s} is not a whole number of planner frames")  # fmt: skip
         need(0.0 <= self.text_dropout < 1.0, f"text_dropout {self.text_dropout} not in [0, 1)")
-        need(self.guidance >= 0, f"guidance {self.guidance} must be >= 0")
 
     @property
     def prefix_frames(self) -> int:
@@ -67,6 +60,3 @@ class ClosdConfig:
     def replan_every(self) -> int:
         """Control steps (30 Hz) between plans."""
         return self.horizon_frames * self.frame_step
-
-    def to_dict(self) -> dict:
-        return asdict(self)

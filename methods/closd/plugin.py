@@ -4,18 +4,20 @@ plugins: one trained planner (``harness train --method closd``), two loops."""
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 from harness.methods import SamplingOption
 from methods.closd.config import ClosdConfig
-from methods.common.checkpoint import read_final
+from methods.common.plugin import MethodPlugin
 
 
-class CLoSD:
+class CLoSD(MethodPlugin):
     name = "closd"
     label = "CLoSD (ID tracker)"
     loop = "closed"
     config_class = ClosdConfig
+    trainer = "methods.closd.train:train"
+    #: both loops run the CLoSD planner's checkpoints
+    checkpoint_method = "closd"
     sampling_options = (
         SamplingOption("guidance", float, "the planner's classifier-free guidance scale (default: the config's, 5)",
                        "W", 0.0),
@@ -24,28 +26,17 @@ class CLoSD:
     )  # fmt: skip
 
     @classmethod
-    def train(cls, data, cfg: ClosdConfig, out: Path, progress: bool = True, provenance: dict | None = None,
-              stop_after: int | None = None) -> Path | None:  # fmt: skip
-        from methods.closd.train import train
-
-        return train(data, cfg, out, progress, provenance, stop_after)
-
-    @classmethod
-    def load(cls, checkpoint: str | Path, guidance: float | None = None, tracker: str | None = None):
+    def build(cls, ckpt: dict, cfg: ClosdConfig, guidance: float | None = None, tracker: str | None = None):
         from harness.text import load_backbone
         from methods.closd.model import Planner
         from methods.closd.policy import ClosdPolicy
 
-        ckpt = read_final(checkpoint, "closd")
-        cfg = ClosdConfig(**ckpt["config"])
         if tracker is not None:  # a gain set chosen at rollout (on val), the planner unchanged
             cfg = replace(cfg, expert_config=_gain_set(tracker, cfg.expert))
         planner = Planner(cfg, ckpt["text_width"])
         planner.load_state_dict(ckpt["ema"])
-        policy = ClosdPolicy(cfg, planner, ckpt["frame_mean"], ckpt["frame_std"], load_backbone(cfg.text_encoder),
-                             cls.loop, guidance)  # fmt: skip
-        policy.checkpoint = ckpt
-        return policy
+        return ClosdPolicy(cfg, planner, ckpt["frame_mean"], ckpt["frame_std"], load_backbone(cfg.text_encoder),
+                           cls.loop, guidance)  # fmt: skip
 
 
 def _gain_set(text: str, expert: str) -> dict:
@@ -71,7 +62,6 @@ class PlanTrack(CLoSD):
     name = "plan_track"
     label = "plan-then-track (Kimodo++ analogue)"
     loop = "open"
-    checkpoint_method = "closd"
 
     @classmethod
     def train(cls, data, cfg, out, progress=True, provenance=None, stop_after=None):

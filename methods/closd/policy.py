@@ -20,6 +20,7 @@ import json
 import numpy as np
 import torch
 
+from harness.data.normalize import ZScore
 from harness.device import generator, here
 from harness.expert.base import load_expert
 from harness.expert.reference import Reference
@@ -44,7 +45,7 @@ class ClosdPolicy:
             raise ValueError(f"loop {loop!r}: 'closed' or 'open'")
         self.cfg, self.planner, self.loop = cfg, planner.eval(), loop
         self.method = "closd" if loop == "closed" else "plan_track"
-        self.mean, self.std = np.asarray(mean), np.asarray(std)
+        self.frames = ZScore(mean, std)
         self.tokens = TokenCache(backbone)
         self.guidance = float(cfg.guidance if guidance is None else guidance)
         self.diffusion = Diffusion(cfg.train_steps, cfg.train_steps)
@@ -72,7 +73,7 @@ class ClosdPolicy:
         self.tok = self.tokens.batch(list(texts))  # the next plan answers the new captions
 
     def _norm(self, f: np.ndarray) -> torch.Tensor:
-        return here(torch.from_numpy(((f - self.mean) / self.std).astype(np.float32)))
+        return here(torch.from_numpy(self.frames(f).astype(np.float32)))
 
     @torch.inference_mode()
     def _plan(self, source: np.ndarray) -> np.ndarray:
@@ -94,7 +95,7 @@ class ClosdPolicy:
 
         shape = (self._b, cfg.horizon_frames, pre.shape[-1])
         x = self.diffusion.ddpm_sample(denoise, shape, self.guidance, self.gen).cpu().numpy()
-        plan = to_qpos(x * self.std + self.mean, xy, yaw)
+        plan = to_qpos(self.frames.inverse(x), xy, yaw)
         return np.stack([upsample(plan[i], s, prefix[i, -1]) for i in range(self._b)])
 
     def act(self, state_history: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:

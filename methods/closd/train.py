@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
+from harness.data.normalize import ZScore
 from harness.device import autocast, here
 from harness.text import load_backbone
 from methods.closd.config import ClosdConfig
@@ -87,7 +88,7 @@ class Trainer:
         rng = np.random.default_rng([cfg.seed, 17])
         pre, hor, mask, _ = self.crops.draw(rng, STAT_CROPS)
         allf = np.concatenate([pre.reshape(-1, pre.shape[-1]), hor[mask]])
-        self.mean, self.std = allf.mean(0), np.maximum(allf.std(0), 1e-3)
+        self.frames = ZScore(allf.mean(0), allf.std(0), floor=1e-3)
         self.backbone = load_backbone(cfg.text_encoder)
         self.tokens = TokenCache(self.backbone)
         self.tokens.add(sorted({c for caps in self.crops.captions for c in caps}))
@@ -101,7 +102,7 @@ class Trainer:
         self.workspace = Workspace.of_run(self.out, METHOD, cfg, data.data_hash, progress, provenance)
 
     def norm(self, f: np.ndarray) -> torch.Tensor:
-        return here(torch.from_numpy(((f - self.mean) / self.std).astype(np.float32)))
+        return here(torch.from_numpy(self.frames(f).astype(np.float32)))
 
     def trained_modules(self) -> list:
         """The modules whose gradients a distributed run averages."""
@@ -109,7 +110,7 @@ class Trainer:
 
     def payload(self, final: bool) -> dict:
         out = {"config": self.cfg.to_dict(), "data_hash": self.data.data_hash, "text_width": self.backbone.width,
-               "ema": self.ema.model.state_dict(), "frame_mean": self.mean.tolist(), "frame_std": self.std.tolist(),
+               "ema": self.ema.model.state_dict(), "frame_mean": self.frames.mean.tolist(), "frame_std": self.frames.std.tolist(),
                "motion_data_hash": self.data.manifest.get("motion_data_hash")}  # fmt: skip
         if not final:
             out["resume"] = {"model": self.model.state_dict(), "opt": self.opt.state_dict()}

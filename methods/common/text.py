@@ -1,6 +1,6 @@
-"""Text conditioning shared by the methods: cached frozen-backbone token features and the
-trainable text adapter (the paper's two-layer transformer encoder), with the null text of
-classifier-free guidance."""
+"""Text conditioning shared by the methods: the frozen backbone's pooled sentence
+embeddings and token features, each cached per caption, and the trainable text adapter (the
+paper's two-layer transformer encoder), with the null text of classifier-free guidance."""
 
 from __future__ import annotations
 
@@ -12,6 +12,23 @@ from torch import nn
 
 from harness.device import here
 from harness.text import TextBackbone, check_captions
+
+
+class Sentences:
+    """Pooled sentence embeddings of the frozen backbone, computed once per caption."""
+
+    def __init__(self, backbone):
+        self.backbone = backbone
+        self._rows: dict[str, np.ndarray] = {}
+
+    def add(self, captions) -> None:
+        new = sorted(set(captions) - set(self._rows))
+        if new:
+            self._rows.update(zip(new, self.backbone.sentences(new), strict=True))
+
+    def batch(self, captions: list[str]) -> torch.Tensor:
+        self.add(captions)
+        return here(torch.from_numpy(np.stack([self._rows[c] for c in captions]).astype(np.float32)))
 
 
 class TokenCache:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from harness.data.normalize import ZScore
 from harness.data.windows import Normalizer
 from harness.sim.state import joint_angles
 
@@ -33,8 +34,7 @@ class ActionCodec:
             if stats is None or delta is None:
                 raise ValueError("a delta action space needs the data's statistics and its own (fit_delta)")
             self.prior = (np.asarray(stats["action_mean"]), np.asarray(stats["action_std"]))
-            self.mean = np.asarray(delta["mean"], np.float64)
-            self.std = np.asarray(delta["std"], np.float64)
+            self.delta = ZScore(delta["mean"], delta["std"])
             self.clip = DELTA_CLIP
 
     def joints(self, states_now: np.ndarray) -> np.ndarray:
@@ -44,12 +44,12 @@ class ActionCodec:
         if self.space == "absolute":
             return self.norm.norm_action(actions).astype(np.float32)
         d = np.asarray(actions, np.float64) - self.joints(states_now)[:, None]
-        return ((d - self.mean) / self.std).astype(np.float32)
+        return self.delta(d).astype(np.float32)
 
     def decode(self, x: np.ndarray, states_now: np.ndarray) -> np.ndarray:
         if self.space == "absolute":
             return np.asarray(self.norm.denorm_action(x), np.float64)
-        d = np.asarray(x, np.float64) * self.std + self.mean
+        d = self.delta.inverse(x)
         return d + self.joints(states_now)[:, None]
 
 

@@ -3,13 +3,13 @@ appendix A), or our choice where the paper is silent (documented in methods/mind
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-from methods.common.config import checker, need_positive
+from methods.common.config import Need, TrainingConfig
 
 
 @dataclass
-class MINDConfig:
+class MINDConfig(TrainingConfig):
     # --- architecture (paper: 6 DiT blocks, width 768, 8 heads per module)
     width: int = 768
     depth: int = 6
@@ -104,18 +104,11 @@ class MINDConfig:
     # windows repeat the last state there, so without it IIP learns to hold still near the
     # end). false: every token counts, as the trainer did before this field (ours)
     iip_future_mask: bool = True
-    checkpoint_every: int = 1000
-    seed: int = 0
 
-    def __post_init__(self) -> None:
-        need = checker("mind")
+    method = "mind"
+    positive = "width depth heads latent_dim history future chunk hip_frames train_steps sample_steps vae_batch text_layers"
 
-        need_positive(
-            self,
-            need,
-            "width depth heads latent_dim history future chunk hip_frames train_steps sample_steps "
-            "iters batch vae_batch text_layers",
-        )
+    def check(self, need: Need) -> None:
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(
             self.text_cond in ("crossattn", "adaln"), f"text_cond {self.text_cond!r}: 'crossattn' or 'adaln'"
@@ -152,7 +145,6 @@ class MINDConfig:
         need(0.0 <= self.text_mask_prob < 1.0, f"text_mask_prob {self.text_mask_prob} not in [0, 1)")
         need(self.vae_iters >= 0, "vae_iters must be >= 0")
         need(self.history_noise >= 0, f"history_noise {self.history_noise} must be >= 0")
-        need(self.guidance >= 0, f"guidance {self.guidance} must be >= 0")
         need(self.temperature >= 0, f"temperature {self.temperature} must be >= 0")
         need(
             self.action_guidance is None or self.action_guidance >= 0,
@@ -164,6 +156,3 @@ class MINDConfig:
         """(HIP, IIP target, IIP history) token counts."""
         d = self.downsample if self.use_vae else 1
         return self.hip_frames // d, self.future // d, self.history // d
-
-    def to_dict(self) -> dict:
-        return asdict(self)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from harness.methods import SamplingOption
 from methods.common.checkpoint import CheckpointError
+from methods.common.plugin import MethodPlugin
 from methods.mind.config import MINDConfig
 
 __all__ = ["MIND", "CheckpointError", "read_checkpoint"]
@@ -18,10 +19,11 @@ def read_checkpoint(path: str | Path, method: str = "mind") -> dict:
     return read_final(path, method)
 
 
-class MIND:
+class MIND(MethodPlugin):
     name = "mind"
     label = "MIND"
     config_class = MINDConfig
+    trainer = "methods.mind.train:train"
     sampling_options = (
         SamplingOption("guidance", float, "classifier-free guidance scale of HIP, IIP and ADiT (default: the "
                        "config's); 0 masks the text everywhere, 1 is unguided", "W", 0.0),
@@ -38,16 +40,9 @@ class MIND:
     )  # fmt: skip
 
     @classmethod
-    def train(cls, data, cfg: MINDConfig, out: Path, progress: bool = True, provenance: dict | None = None,
-              stop_after: int | None = None) -> Path | None:  # fmt: skip
-        from methods.mind.train import train
-
-        return train(data, cfg, out, progress, provenance, stop_after)
-
-    @classmethod
-    def load(cls, checkpoint: str | Path, guidance: float | None = None, sample_steps: int | None = None,
-             action_guidance: float | None = None, execute: int | None = None,
-             temperature: float | None = None, overlap: int | None = None):  # fmt: skip
+    def build(cls, ckpt: dict, cfg: MINDConfig, guidance: float | None = None, sample_steps: int | None = None,
+              action_guidance: float | None = None, execute: int | None = None,
+              temperature: float | None = None, overlap: int | None = None):  # fmt: skip
         from harness.data.windows import Normalizer
         from harness.device import here
         from harness.text import load_backbone
@@ -57,8 +52,6 @@ class MIND:
         from methods.mind.policy import MINDPolicy
         from methods.mind.vae import IntentVAE
 
-        ckpt = read_checkpoint(checkpoint, cls.name)
-        cfg = MINDConfig(**ckpt["config"])
         model = MINDModel(cfg, ckpt["text_width"])
         model.load_state_dict(ckpt["ema"])
         vae = None
@@ -67,11 +60,9 @@ class MIND:
             vae.load_state_dict(ckpt["vae"])
             vae.eval()
         norm = Normalizer.from_stats(ckpt["stats"])
-        policy = MINDPolicy(
+        return MINDPolicy(
             cfg, model, vae, norm, here(ckpt["latent_mean"]), here(ckpt["latent_std"]),
             TokenCache(load_backbone(cfg.text_encoder)), guidance, sample_steps, action_guidance,
             ActionCodec(cfg.action_space, norm, ckpt["stats"], ckpt.get("action_delta")), execute,
             temperature, overlap,
         )  # fmt: skip
-        policy.checkpoint = ckpt
-        return policy

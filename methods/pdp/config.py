@@ -4,13 +4,13 @@ variant; ``configs/pdp/paper.toml`` and ``cpu.toml`` set the sizes."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-from methods.common.config import checker, need_positive
+from methods.common.config import Need, TrainingConfig
 
 
 @dataclass
-class PDPConfig:
+class PDPConfig(TrainingConfig):
     # ------------------------------------------------------------ network (PDP's public code)
     width: int = 256
     enc_layers: int = 2  # encoder over [diffusion-step token, one token per history frame]
@@ -28,7 +28,6 @@ class PDPConfig:
     train_steps: int = 10  # DDPM levels, in training and in (ancestral) sampling
     clip_sample: bool = True  # the predicted x0 clipped to [-1, 1] at every sampling step
     # ------------------------------------------------------------ text
-    text_encoder: str = "minilm"
     # "film_obs": the pooled sentence embedding FiLM-modulates (scale and shift) the
     # observation tokens only, nothing reaches the decoder: the MIND paper's description of
     # PDP's text variant (the public code has no text path). "crossattn" (ours, a switch to
@@ -40,25 +39,17 @@ class PDPConfig:
     include_noisy: bool = True  # noisy-execution / clean-action episodes: PDP's own data regime
     batch: int = 512
     iters: int = 80000
-    lr: float = 1e-4
     beta1: float = 0.9
     beta2: float = 0.95
     weight_decay: float = 1e-3  # on the weights of linear and attention layers only
     warmup: int = 100  # linear warm-up, then cosine to 0
     ema_power: float = 0.75
     ema_max: float = 0.9999
-    checkpoint_every: int = 1000
-    seed: int = 0
 
-    def __post_init__(self) -> None:
-        need = checker("pdp")
+    method = "pdp"
+    positive = "width enc_layers dec_layers heads obs_history action_horizon execute train_steps"
 
-        need_positive(
-            self,
-            need,
-            "width enc_layers dec_layers heads obs_history action_horizon execute train_steps batch "
-            "iters checkpoint_every",
-        )
+    def check(self, need: Need) -> None:
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(
             self.execute <= self.action_horizon,
@@ -69,11 +60,7 @@ class PDPConfig:
             f"text_cond {self.text_cond!r}: 'film_obs' or 'crossattn'",
         )
         need(0.0 <= self.text_dropout < 1.0, f"text_dropout {self.text_dropout} not in [0, 1)")
-        need(self.guidance >= 0, f"guidance {self.guidance} must be >= 0")
         need(
             0.0 <= self.p_drop_attn < 1.0 and 0.0 <= self.p_drop_emb < 1.0, "dropout probabilities in [0, 1)"
         )
         need(0.0 < self.ema_max < 1.0 and self.ema_power > 0, "ema_max in (0, 1) and ema_power > 0")
-
-    def to_dict(self) -> dict:
-        return asdict(self)

@@ -6,13 +6,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from harness.data.normalize import MinMax
 from harness.device import generator, here
 from methods.common.diffusion import Diffusion
-from methods.common.normalize import MinMax
-from methods.common.text import TokenCache
+from methods.common.text import Sentences, TokenCache
 from methods.pdp.config import PDPConfig
 from methods.pdp.model import PDPModel
-from methods.pdp.train import Sentences
 
 
 class PDPPolicy:

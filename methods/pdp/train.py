@@ -12,35 +12,18 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
+from harness.data.normalize import MinMax
 from harness.data.windows import WindowDataset, WindowSpec
 from harness.device import autocast, here
 from harness.text import load_backbone
 from methods.common.diffusion import Diffusion
 from methods.common.ema import EMA
-from methods.common.normalize import MinMax
-from methods.common.text import TokenCache
+from methods.common.text import Sentences, TokenCache
 from methods.common.workspace import Stage, Workspace, cosine_warmup
 from methods.pdp.config import PDPConfig
 from methods.pdp.model import PDPModel
 
 METHOD = "pdp"
-
-
-class Sentences:
-    """Pooled sentence embeddings of the frozen backbone, computed once per caption."""
-
-    def __init__(self, backbone):
-        self.backbone = backbone
-        self._rows: dict[str, np.ndarray] = {}
-
-    def add(self, captions) -> None:
-        new = sorted(set(captions) - set(self._rows))
-        if new:
-            self._rows.update(zip(new, self.backbone.sentences(new), strict=True))
-
-    def batch(self, captions: list[str]) -> torch.Tensor:
-        self.add(captions)
-        return here(torch.from_numpy(np.stack([self._rows[c] for c in captions]).astype(np.float32)))
 
 
 def fit_normalisers(data: PhysDataset, episodes) -> tuple[MinMax, MinMax]:

@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-from methods.common.config import checker, need_positive
+from methods.common.config import Need, TrainingConfig
 
 
 @dataclass
-class UniPhysConfig:
+class UniPhysConfig(TrainingConfig):
     # ------------------------------------------------------------ tokens
     # "latent": a token's action part is the 32-d latent of a frozen state-conditioned action
     # decoder (UniPhys uses PULSE's; ours is trained first on the same data, action_vae.py);
@@ -36,7 +36,6 @@ class UniPhysConfig:
     snr_clip: float = 5.0  # loss weight min(SNR, 5) (x0 prediction)
     clip_noise: float = 1.0  # noise clamped to [-1, 1] (training and sampling)
     # ------------------------------------------------------------ text
-    text_encoder: str = "minilm"
     # "token": the pooled sentence embedding, projected, is one cross-attention memory token
     # (the public code); "adaln": it scales and shifts every token's features (the MIND
     # paper's description, "AdaLN"; ours: one FiLM layer after the input MLP)
@@ -56,22 +55,14 @@ class UniPhysConfig:
     include_noisy: bool = True
     batch: int = 512
     iters: int = 80000
-    lr: float = 1e-4
     weight_decay: float = 1e-4
     warmup: int = 10000
     grad_clip: float = 1.0
-    checkpoint_every: int = 1000
-    seed: int = 0
 
-    def __post_init__(self) -> None:
-        need = checker("uniphys")
+    method = "uniphys"
+    positive = "width layers heads ffn k_emb window train_steps context horizon sample_steps vae_latent vae_width vae_layers vae_batch"
 
-        need_positive(
-            self,
-            need,
-            "width layers heads ffn k_emb window train_steps context horizon sample_steps batch iters "
-            "vae_latent vae_width vae_layers vae_batch checkpoint_every",
-        )
+    def check(self, need: Need) -> None:
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
         need(self.action_space in ("latent", "raw"), f"action_space {self.action_space!r}: 'latent' or 'raw'")
         need(self.text_cond in ("token", "adaln"), f"text_cond {self.text_cond!r}: 'token' or 'adaln'")
@@ -83,12 +74,8 @@ class UniPhysConfig:
             f"stabilization {self.stabilization} not in [0, train_steps)",
         )
         need(0.0 <= self.cond_dropout < 1.0, f"cond_dropout {self.cond_dropout} not in [0, 1)")
-        need(self.guidance >= 0, f"guidance {self.guidance} must be >= 0")
         need(self.vae_iters >= 0 and self.warmup_steps >= 0, "vae_iters and warmup_steps must be >= 0")
 
     @property
     def action_width(self) -> int:
         return self.vae_latent if self.action_space == "latent" else 69
-
-    def to_dict(self) -> dict:
-        return asdict(self)

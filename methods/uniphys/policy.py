@@ -12,12 +12,12 @@ import numpy as np
 import torch
 
 from harness.device import generator
-from methods.pdp.train import Sentences
+from methods.common.text import Sentences
 from methods.uniphys.action_vae import ActionVAE
 from methods.uniphys.config import UniPhysConfig
 from methods.uniphys.forcing import Forcing
 from methods.uniphys.model import UniPhysModel
-from methods.uniphys.train import Norm, neutral_action
+from methods.uniphys.norm import Norm, neutral_action
 
 
 class UniPhysPolicy:
@@ -84,7 +84,7 @@ class UniPhysPolicy:
         self.prev = rep
         self.steps += 1
         if self.vae is not None:
-            z = rep * self.norm.z_std + self.norm.z_mean
+            z = self.norm.z.inverse(rep)
             a_n = self.vae.decode(z, s)
         else:
             a_n = rep

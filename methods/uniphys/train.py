@@ -14,44 +14,18 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
+from harness.data.normalize import ZScore
 from harness.device import autocast, here
-from harness.sim.model import build_model
-from harness.sim.pose import neutral_qpos
 from harness.text import load_backbone
+from methods.common.text import Sentences
 from methods.common.workspace import Stage, Workspace, cosine_warmup
-from methods.pdp.train import Sentences
 from methods.uniphys.action_vae import ActionVAE
 from methods.uniphys.config import UniPhysConfig
 from methods.uniphys.forcing import Forcing
 from methods.uniphys.model import UniPhysModel
+from methods.uniphys.norm import Norm, neutral_action
 
 METHOD = "uniphys"
-
-
-class Norm:
-    """z-scores of states and actions (the dataset's train statistics) and of latents."""
-
-    def __init__(self, stats: dict, latent_mean=None, latent_std=None):
-        self.s_mean = torch.tensor(stats["state_mean"], dtype=torch.float32)
-        self.s_std = torch.tensor(stats["state_std"], dtype=torch.float32)
-        self.a_mean = torch.tensor(stats["action_mean"], dtype=torch.float32)
-        self.a_std = torch.tensor(stats["action_std"], dtype=torch.float32).clamp_min(1e-4)
-        self.z_mean = None if latent_mean is None else here(torch.as_tensor(latent_mean, dtype=torch.float32))
-        self.z_std = None if latent_std is None else here(torch.as_tensor(latent_std, dtype=torch.float32))
-
-    def state(self, s):
-        return (here(torch.from_numpy(np.array(s, np.float32))) - self.s_mean) / self.s_std
-
-    def action(self, a):
-        return (here(torch.from_numpy(np.array(a, np.float32))) - self.a_mean) / self.a_std
-
-    def action_raw(self, a_n: torch.Tensor) -> torch.Tensor:
-        return a_n * self.a_std + self.a_mean
-
-
-def neutral_action() -> np.ndarray:
-    """The PD targets that hold the neutral pose (69,)."""
-    return neutral_qpos(build_model())[7:].astype(np.float32)
 
 
 class Trainer:
@@ -150,7 +124,7 @@ class Trainer:
         used = torch.cat([table[o : o + c] for o, c in zip(self.offsets, self.counts, strict=True)])
         if self.latent_mean is None:
             self.latent_mean, self.latent_std = used.mean(0), used.std(0).clamp_min(1e-4)
-        self._latents = (table - self.latent_mean) / self.latent_std
+        self._latents = ZScore(self.latent_mean.cpu(), self.latent_std.cpu())(table)
 
     def tokens(self, rng: np.random.Generator, n: int) -> tuple[torch.Tensor, list[str]]:
         """n random windows -> tokens (n, window, token_dim) and one caption per window."""

@@ -65,7 +65,7 @@ def compare(run: dict[str, dict], ref: dict[str, dict]) -> dict[str, dict]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m evaluators.excursion",
+        prog="python -m studies.excursion",
         description="Per family, how far the pelvis goes from its start (median of the largest "
         "horizontal distance, m) in a run's rollouts and in Phys-GT's episodes of the same split, "
         "next to the run's falls: a family that falls because it overshoots shows a ratio above 1 "
@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         given = list(sys.argv[1:] if argv is None else argv)
         prov = provenance(vars(args), data.data_hash)
-        prov["command"] = " ".join(["python -m evaluators.excursion", *given])
-        prov["argv"] = ["python", "-m", "evaluators.excursion", *given]
+        prov["command"] = " ".join(["python -m studies.excursion", *given])
+        prov["argv"] = ["python", "-m", "studies.excursion", *given]
         write_json_atomic(args.out, {"by_family": out, "rollouts_method": rs.manifest.get("method"),
                                      "margin_s": args.margin, "provenance": prov})  # fmt: skip
     if args.json:

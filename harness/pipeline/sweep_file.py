@@ -10,7 +10,7 @@ from pathlib import Path
 
 PROFILES = ("smoke", "cpu", "paper")
 DEFAULT_PROFILE = "cpu"
-SWEEPS_DIR = Path(__file__).resolve().parents[1] / "configs" / "sweeps"
+SWEEPS_DIR = Path(__file__).resolve().parents[2] / "configs" / "sweeps"
 
 
 @dataclass(frozen=True)
@@ -80,11 +80,19 @@ def read_sweep(path: str | Path) -> Sweep:
         raise ValueError(f"{path}: two cells share a name")
     profiles = doc.get("profiles", {})
     for name, prof in profiles.items():
-        bad = sorted(set(prof) - {"config", "set", "run", "seeds", "split"})
+        bad = sorted(set(prof) - {"config", "set", "run", "seeds", "split", "perturb", "perturb_run"})
         if bad:
             raise ValueError(
-                f"{path}, profile {name}: unknown key(s) {bad}; known: config, set, run, seeds, split"
+                f"{path}, profile {name}: unknown key(s) {bad}; known: config, set, run, seeds, split, perturb, "
+                "perturb_run"
             )
+        if "perturb" in prof:  # every row's falls under these pushes too (harness.rollout.perturb)
+            from harness.rollout.perturb import parse_perturb
+
+            try:
+                parse_perturb(prof["perturb"])
+            except ValueError as err:
+                raise ValueError(f"{path}, profile {name}: perturb: {err}") from None
         if prof.get("split", "test") not in ("test", "val"):
             raise ValueError(f"{path}, profile {name}: split must be 'test' or 'val', got {prof['split']!r}")
     return Sweep(path, doc.get("name", path.stem), tuple(doc.get("tables", [])), tuple(cells), profiles,
@@ -97,8 +105,8 @@ def resolved_config(cell: Cell, prof: dict, seed: int) -> dict:
     from dataclasses import asdict
 
     from harness.config import load
-    from harness.method_commands import config_path
     from harness.methods import load_method, trained_method
+    from harness.resolve import config_path
 
     method = trained_method(cell.method)
     cls = load_method(method)
@@ -113,8 +121,8 @@ def cell_overrides(cell: Cell, prof: dict, seed: int) -> dict:
     for the method ([profiles.P.set.mind]), the cell's own, the seed, and with ``scale`` the
     iterations (the resolved ``iters`` times ``scale``, rounded)."""
     from harness.config import load
-    from harness.method_commands import config_path
     from harness.methods import load_method, trained_method
+    from harness.resolve import config_path
 
     method = trained_method(cell.method)
     overrides = {**prof.get("set", {}).get(method, {}), **cell.sets, "seed": seed}

@@ -9,7 +9,7 @@ from harness.cli_args import positive_int, print_json
 
 
 def _check(args: argparse.Namespace) -> int:
-    from harness.sim.check import run_check
+    from harness.rollout.sim_check import run_check
 
     summary = run_check(
         args.out, seconds=args.seconds, num_envs=args.envs,

@@ -47,7 +47,7 @@ class Reuse:
     """The finished stages of the reproduce pipeline in ``runs`` (its ``reproduce.json``)."""
 
     def __init__(self, runs: str | Path):
-        from harness import reproduce as rp
+        from harness.pipeline import reproduce as rp
 
         self.runs = Path(runs)
         path = self.runs / rp.RECORD
@@ -58,22 +58,21 @@ class Reuse:
         self.adopted: dict[str, str] = {}  # train job key -> reproduce stage name
 
     def _current(self, name: str) -> bool:
-        from harness import reproduce as rp
+        from harness.pipeline import reproduce as rp
 
         done = self.record.get(name)
         return bool(done) and rp.is_current(self.stages[name], self.runs, done, done["key"])
 
     def training(self, method: str, config: dict, data_hash: str) -> str | None:
         """The reproduce stage that trained ``method`` with this config on this data, if any."""
-        from methods.common.checkpoint import CheckpointError, read_final
+        from harness.resolve import read_checkpoint
 
         for name, stage in self.stages.items():
             argv = stage.argv(self.runs, 1)
             if argv[:3] != ["train", "--method", method] or not self._current(name):
                 continue
-            try:
-                ckpt = read_final(stage.output(self.runs), method)
-            except CheckpointError:
+            ckpt = read_checkpoint(method, stage.output(self.runs))
+            if ckpt is None:
                 continue
             if ckpt.get("data_hash") == data_hash and _plain(ckpt.get("config")) == _plain(config):
                 return name
@@ -82,7 +81,7 @@ class Reuse:
     def run(self, trained: str, argv: list[str], evaluator_hash: str) -> str | None:
         """The reproduce stage that rolled out stage ``trained``'s checkpoint as ``argv`` would
         (the same method, options and protocol) with the evaluator of this hash, if any."""
-        from harness import reproduce as rp
+        from harness.pipeline import reproduce as rp
 
         want = rp.run_config(list(argv))
         ev_file = self.stages["evaluator"].output(self.runs) / "evaluator.pt"
@@ -131,7 +130,7 @@ def adoptable(jobs: list, reuse: Reuse, configs: dict[str, dict], data_hash: str
             name = reuse.training(job.argv[2], configs[job.key], data_hash)
             if name:
                 found[job.key] = stage_of[job.out] = name
-        elif job.kind == "run":
+        elif job.kind == "run" and "--ckpt" in job.argv:  # a reference row (stand) has no training to adopt
             trained = stage_of.get(Path(job.argv[job.argv.index("--ckpt") + 1]).parent)
             if trained is None or done(job):
                 continue

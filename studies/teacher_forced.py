@@ -7,7 +7,7 @@ of successful clean Phys-GT episodes of one split, the policy gets the true stat
 episode's captions, and is asked once for an action chunk; the answer is compared with the
 expert's recorded actions, in radians of PD target.
 
-    python -m evaluators.teacher_forced --ckpt runs/mind/cpu/model.pt --data runs/physgt \
+    python -m studies.teacher_forced --ckpt runs/mind/cpu/model.pt --data runs/physgt \
         [--method mind] [--split val] [--windows 512] [--samples 1] [--seed 0] [--out F.json]
 
 ``--samples N`` averages N chunks drawn with different seeds: how much of the error is
@@ -79,7 +79,7 @@ def action_error(policy, win: dict, samples: int = 1, seed: int = 0) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m evaluators.teacher_forced",
+        prog="python -m studies.teacher_forced",
         description="Teacher-forced action error (rad RMS against the expert) of a method's checkpoint "
         "on Phys-GT windows: the true state history in, one action chunk out.",
     )
@@ -116,8 +116,8 @@ def _run(args: argparse.Namespace, argv: list[str]) -> None:
     print(json.dumps(out, indent=2))
     if args.out:
         prov = provenance(vars(args), data.data_hash, args.seed)
-        prov["command"] = " ".join(["python -m evaluators.teacher_forced", *argv])
-        prov["argv"] = ["python", "-m", "evaluators.teacher_forced", *argv]
+        prov["command"] = " ".join(["python -m studies.teacher_forced", *argv])
+        prov["argv"] = ["python", "-m", "studies.teacher_forced", *argv]
         write_json_atomic(args.out, {**out, "provenance": prov})
 
 

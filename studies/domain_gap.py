@@ -3,7 +3,7 @@ of the planner's own output, judged as if a body tracked it perfectly (``evaluat
 states by forward kinematics and finite differences), to set beside the tracked rows
 (``harness run --method closd`` and ``--method plan_track``).
 
-``python -m evaluators.domain_gap --ckpt PATH --evaluator DIR [--reps 2] [--seed 0] --out DIR``
+``python -m studies.domain_gap --ckpt PATH --evaluator DIR [--reps 2] [--seed 0] --out DIR``
 plans every test caption open loop from the neutral pose (each 2 s from the planner's own
 previous plan, as plan-then-track does; what a closed loop would plan if its tracking were
 perfect) and writes ``DIR/summary.json`` with two rows: the planner's kinematic output, and
@@ -87,7 +87,7 @@ def run(ckpt: str, evaluator: str, out: str, reps: int = 2, seed: int = 0) -> di
 def main(argv: list[str] | None = None) -> int:
     from harness.provenance import set_command
 
-    p = argparse.ArgumentParser(prog="python -m evaluators.domain_gap", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m studies.domain_gap", description=__doc__.split("\n\n")[0])
     p.add_argument("--ckpt", required=True, metavar="PATH", help="the CLoSD planner's checkpoint")
     p.add_argument("--evaluator", required=True, metavar="DIR", help="the evaluator that judges every row")
     p.add_argument("--reps", type=int, default=2)

@@ -5,7 +5,11 @@ the Phys-GT row) and its profiles (``smoke``, ``cpu``, ``paper``: the base confi
 for every cell, the run's protocol, the training seeds). ``harness sweep FILE --profile P``:
 
 1. resolves and validates every cell's config before anything runs;
-2. plans one training job per (cell, seed) and one run job after it;
+2. plans one training job per (cell, seed) and one run job after it (a reference row whose
+   method has ``needs_checkpoint = False``, stand still: the run alone); a profile with
+   ``perturb = "push:..."`` also plans, per run, the same run under those pushes (with its
+   ``perturb_run`` options), and for the Phys-GT row the expert tracking each clip under them
+   (``methods.expert``), their summaries in ``OUT/<profile>/<sweep>/pushes/``;
 3. runs them through an executor as chains, a training then the runs of its checkpoint
    (``LocalExecutor``: child processes, ``--jobs`` chains at a time with one torch thread
    each when several run; ``RayExecutor``: one Ray task per chain); each job's output lives in a cache directory named by its
@@ -35,7 +39,7 @@ from pathlib import Path
 
 from harness.cli_args import positive_int
 from harness.io import sha256_file, write_json_atomic
-from harness.sweep_file import (
+from harness.pipeline.sweep_file import (
     DEFAULT_PROFILE,
     PROFILES,
     Cell,
@@ -54,10 +58,21 @@ def _key(payload: dict) -> str:
 class Job:
     cell: Cell
     seed: int
-    kind: str  # "train" | "run" | "physgt"
+    kind: str  # "train" | "run" | "physgt" | "push" (a run under the profile's pushes)
     key: str
     argv: tuple[str, ...]
     out: Path
+
+
+def _motions_of(data: Path) -> list[str]:
+    """``--motions LIB`` for the expert's push run: the library the dataset was collected from
+    (its manifest's provenance), or nothing (the expert's default, runs/motions)."""
+    try:
+        manifest = json.loads((data / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return []
+    lib = ((manifest.get("provenance") or {}).get("config") or {}).get("motions")
+    return ["--motions", str(lib)] if lib else []
 
 
 def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, seeds: list[int] | None = None,
@@ -65,12 +80,15 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     """Every job of the sweep, configs resolved and validated first (a bad cell fails the
     whole sweep before anything runs)."""
     from harness.data.episodes import load_dataset
-    from harness.methods import available_methods, trained_method
+    from harness.methods import available_methods, load_method, trained_method
 
     prof = sweep.profile(profile)
     seeds = seeds or list(prof.get("seeds", [0]))
-    data_hash = load_dataset(data).data_hash
-    ev_hash = sha256_file(evaluator / "evaluator.pt")[:16]
+    # a dry run lists the jobs before their inputs exist (``missing_inputs``); their keys then
+    # hold a placeholder, and nothing is cached under such a key
+    data_hash = load_dataset(data).data_hash if (data / "manifest.json").is_file() else "missing"
+    ev_file = evaluator / "evaluator.pt"
+    ev_hash = sha256_file(ev_file)[:16] if ev_file.is_file() else "missing"
     known = available_methods()
     cells = [c for c in sweep.cells if not only or c.name in only]
     missing = sorted(set(only or []) - {c.name for c in sweep.cells})
@@ -82,14 +100,36 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     if prof.get("split", "test") == "val":  # the val captions, their Phys-GT the FID reference
         run_args += ["--split", "val", "--data", str(data)]
         run_keyed += ["--split", "val", "--data", data_hash]
+    spec = prof.get("perturb")  # a profile with pushes: every row rolled out under them too
+    push_args = ["--perturb", str(spec), *[str(a) for a in prof.get("perturb_run", [])]] if spec else []
+
+    def push_job(cell: Cell, seed: int, payload: dict, argv: tuple[str, ...]) -> Job:
+        pkey = _key({**payload, "kind": "push", "push": push_args})
+        return Job(cell, seed, "push", pkey, (*argv, "--out", str(cache / "push" / pkey), *push_args),
+                   cache / "push" / pkey)  # fmt: skip
+
     for cell in cells:
         if cell.method == "physgt":
             key = _key({"kind": "physgt", "data": data_hash, "evaluator": ev_hash})
             jobs.append(Job(cell, 0, "physgt", key, ("eval", "--physgt", str(data), "--split", "test"),
                             cache / "physgt" / key))  # fmt: skip
+            if spec:  # Phys-GT's own falls under pushes: the expert tracking each clip (methods.expert)
+                jobs.append(push_job(cell, 0, {"method": "expert", "data": data_hash, "evaluator": ev_hash,
+                                               "run": run_keyed}, ("run", "--method", "expert", "--evaluator",
+                                               str(evaluator), *_motions_of(data), *run_args)))  # fmt: skip
             continue
         if cell.method not in known:
             continue  # not built yet: the tables print its note
+        if not getattr(load_method(cell.method), "needs_checkpoint", True):  # a reference row: no training
+            payload = {"kind": "run", "method": cell.method, "evaluator": ev_hash, "run": run_keyed}
+            argv = ("run", "--method", cell.method, "--evaluator", str(evaluator), *run_args)
+            rkey = _key(payload)
+            jobs.append(
+                Job(cell, 0, "run", rkey, (*argv, "--out", str(cache / "run" / rkey)), cache / "run" / rkey)
+            )
+            if spec:
+                jobs.append(push_job(cell, 0, payload, argv))
+            continue
         for seed in seeds:
             try:
                 config = resolved_config(cell, prof, seed)
@@ -109,7 +149,24 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             rout = cache / "run" / rkey
             jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
                             "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout))  # fmt: skip
+            if spec:
+                jobs.append(push_job(cell, seed, {"method": cell.method, "train": tkey, "evaluator": ev_hash,
+                                                  "run": run_keyed}, ("run", "--method", cell.method, "--ckpt",
+                                                  str(tout / "model.pt"), "--evaluator", str(evaluator),
+                                                  *run_args)))  # fmt: skip
     return jobs
+
+
+def missing_inputs(data: Path, evaluator: Path) -> list[tuple[str, str]]:
+    """The sweep's inputs that do not exist yet, each with the command that makes it: the
+    Phys-GT dataset and the evaluator, both stages of ``harness reproduce``."""
+    out = []
+    if not (data / "manifest.json").is_file():
+        out.append((f"--data {data} (the Phys-GT dataset)", f"harness reproduce --out {data.parent} --until physgt"))
+    if not (evaluator / "evaluator.pt").is_file():
+        out.append((f"--evaluator {evaluator} (the evaluator)",
+                    f"harness reproduce --out {evaluator.parent} --until evaluator"))  # fmt: skip
+    return out
 
 
 def _harness(argv, quiet: tuple[str, ...] = ()) -> list[str]:
@@ -193,8 +250,8 @@ def _chains(todo: list[Job]) -> list[list[Job]]:
             of[j.out] = [j]
             chains.append(of[j.out])
     for j in todo:
-        if j.kind == "run":
-            trained = Path(j.argv[j.argv.index("--ckpt") + 1]).parent
+        if j.kind in ("run", "push"):
+            trained = Path(j.argv[j.argv.index("--ckpt") + 1]).parent if "--ckpt" in j.argv else None
             if trained in of:
                 of[trained].append(j)
             else:
@@ -220,15 +277,24 @@ def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "run
               tables: bool = False) -> dict:  # fmt: skip
     sweep = read_sweep(path)
     cache_dir, ev_dir = Path(cache), Path(evaluator)
-    if not (ev_dir / "evaluator.pt").is_file():
-        raise ValueError(f"--evaluator {ev_dir}: no evaluator.pt (train one with `harness train-evaluator`)")
+    missing = missing_inputs(Path(data), ev_dir)
+    if missing and not dry_run:
+        raise ValueError("; ".join(f"{what}: missing (made by `{command}`)" for what, command in missing))
     planned = plan(sweep, profile, Path(data), ev_dir, cache_dir, seeds, only)
+    if missing:
+        for what, command in missing:
+            print(f"[sweep {sweep.name}/{profile}] needs {what}: made by `{command}`", flush=True)
+        for j in planned:
+            print(f"[sweep {sweep.name}/{profile}] {j.cell.name} seed {j.seed} {j.kind}: to do, once its inputs "
+                  "exist", flush=True)  # fmt: skip
+        return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "todo": len(planned), "adopt": 0,
+                "missing": [what for what, _ in missing]}  # fmt: skip
     ev_hash = sha256_file(ev_dir / "evaluator.pt")[:16]
     adopt: dict[str, str] = {}  # job key -> the reproduce stage it is (--reuse)
     reuse_from = None
     if reuse and not force:
         from harness.data.episodes import load_dataset
-        from harness.sweep_reuse import Reuse, adoptable
+        from harness.pipeline.sweep_reuse import Reuse, adoptable
 
         reuse_from = Reuse(reuse)
         prof = sweep.profile(profile)
@@ -258,7 +324,14 @@ def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "run
 
     def cell_summary(j: Job) -> str:
         """Write job ``j``'s cell summary (a run's or the Phys-GT row's) for the tables."""
-        dest = Path(out) / profile / sweep.name / f"{j.cell.name}_seed{j.seed}.json"
+        # a push run's summary beside its cell's, in pushes/ (the tables' "falls under pushes")
+        dest = (
+            Path(out)
+            / profile
+            / sweep.name
+            / ("pushes" if j.kind == "push" else "")
+            / f"{j.cell.name}_seed{j.seed}.json"
+        )
         summary = json.loads((j.out / "summary.json").read_text())
         summary["sweep"] = {"file": str(sweep.path), "name": sweep.name, "profile": profile, "cell": j.cell.name,
                             "label": j.cell.label, "seed": j.seed, "key": j.key, "evaluator_hash": ev_hash}  # fmt: skip
@@ -293,7 +366,7 @@ def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "run
         if j.kind == "physgt":
             shutil.copyfile(j.out / "physics" / "summary.json", j.out / "summary.json")
         write_json_atomic(j.out / "sweep_key.json", {"key": j.key, "argv": list(j.argv), "finished": True})
-        if j.kind in ("run", "physgt"):
+        if j.kind in ("run", "physgt", "push"):
             cell_summary(j)  # at once: a long sweep's finished cells can be committed as they land
 
     argvs = [[(*j.argv, "--out", str(j.out / "physics")) if j.kind == "physgt" else j.argv for j in chain]
@@ -302,10 +375,10 @@ def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "run
         executor.run_chains(argvs, on_done)
     if failed:
         raise ValueError("; ".join(failed))
-    written = [cell_summary(j) for j in planned if j.kind in ("run", "physgt")]
+    written = [cell_summary(j) for j in planned if j.kind in ("run", "physgt", "push")]
     made = []
     if tables:
-        from harness.tables import make_tables
+        from harness.pipeline.tables import make_tables
 
         made = [str(p) for p in make_tables([str(sweep.path)], profile, out)]
     result = {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "ran": len(todo),

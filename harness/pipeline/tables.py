@@ -23,8 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.budget import budget
 from harness.io import write_text_atomic
-from harness.sweep_file import DEFAULT_PROFILE, SWEEPS_DIR
+from harness.pipeline.sweep_file import DEFAULT_PROFILE, SWEEPS_DIR
 
 PAPER_VALUES = SWEEPS_DIR / "paper_values.csv"
 DOWN, UP, NEAR = "↓", "↑", "→"
@@ -34,18 +35,25 @@ T2M = {"top1": ("Top-1", UP), "top2": ("Top-2", UP), "top3": ("Top-3", UP), "fid
        "mm_dist": ("MM Dist", DOWN), "diversity": ("Diversity", NEAR), "multimodality": ("MModality", UP)}  # fmt: skip
 PHYSICS = {"floating_joints_mm": ("Floating, joints [mm]", DOWN), "floating_mm": ("Floating, geometry [mm]", DOWN),
            "jerk_mm_per_frame3": ("Jerk [mm/frame³]", DOWN), "fall_rate": ("Fall rate", DOWN),
-           "real_time_factor": ("Real-time factor", UP)}  # fmt: skip
+           "fall_rate_push": ("Falls under pushes", DOWN), "real_time_factor": ("Real-time factor", UP)}  # fmt: skip
+# read from the cell's push run (``CELLS/PROFILE/SWEEP/pushes/CELL_seedS.json``: the profile's
+# ``perturb``), not from the cell's own summary
+PUSHED = ("fall_rate_push",)
 # metrics that time the machine rather than measure the rollouts: the same rollouts give others
 # on another machine or another load (the pipeline's tables hash leaves their columns out)
 TIMED = ("real_time_factor",)
+# what each row's training cost (harness.pipeline.budget), read from the checkpoint its run
+# rolled out; not ranked. "budget_ratio": its training hours over MIND's row's
+BUDGET = {"iterations": "Iterations", "batch": "Batch", "parameters": "Parameters",
+          "train_hours": "Training [h]", "budget_ratio": "Hours / MIND's"}  # fmt: skip
 LAYOUTS = {
     "comparison": (
-        ("top1", "top2", "top3", "top3_ratio", "fid", "mm_dist", "diversity", "multimodality"),
+        ("top1", "top2", "top3", "top3_ratio", "fid", "mm_dist", "diversity", "multimodality", *BUDGET),
         "comparison",
     ),
     "physics_comparison": (tuple(PHYSICS), "physics_metric_comparsion"),
     "ablation": (("top1", "top2", "top3", "top3_ratio", "fid"), "ablation"),
-    "physics_ablation": (tuple(PHYSICS), "physics_metric_ablation"),
+    "physics_ablation": (tuple(k for k in PHYSICS if k not in PUSHED), "physics_metric_ablation"),
 }
 # the paper's row names for our cells (reference block)
 PAPER_ROWS = {"physgt": "Phys-GT", "pdp": "PDP", "uniphys": "UniPhys", "closd": "CLoSD", "plan_track": "Kimodo++",
@@ -60,6 +68,19 @@ class Row:
     note: str = ""
     seeds: int = 0
     hashes: tuple = ()
+    reference: bool = False  # Phys-GT or a row with no training (stand still): not ranked
+
+
+def _is_reference(method: str) -> bool:
+    """The Phys-GT row, or a method that loads no checkpoint (the stand-still floor)."""
+    if method == "physgt":
+        return True
+    from harness.methods import load_method
+
+    try:
+        return not getattr(load_method(method), "needs_checkpoint", True)
+    except ValueError:  # not built yet
+        return False
 
 
 def _metric(summary: dict, key: str):
@@ -68,6 +89,11 @@ def _metric(summary: dict, key: str):
         return (m["mean"], m["ci"]) if m else None
     if key == "fall_rate":
         return (summary["fall_rate"], None) if "fall_rate" in summary else None
+    if key == "fall_rate_push":  # a push run's fall rate, with a proportion's normal interval
+        if "fall_rate" not in summary or not isinstance(summary.get("rollouts"), int):
+            return None
+        p, n = summary["fall_rate"], summary["rollouts"]
+        return (p, 1.96 * float(np.sqrt(p * (1 - p) / n)))
     if key == "real_time_factor":
         if summary.get("simulated_seconds") and summary.get("rollout_seconds"):
             return (summary["simulated_seconds"] / summary["rollout_seconds"], None)
@@ -88,11 +114,19 @@ def load_rows(sweep, profile: str, cells_dir: Path, keys: tuple[str, ...]) -> li
             rows.append(Row(cell.name, cell.label, {}, cell.note or "not run yet"))
             continue
         summaries = [json.loads(f.read_text()) for f in files]
+        pushed = _push_summaries(cells_dir / profile / sweep.name / "pushes", cell.name, summaries)
         values = {}
+        cost = budget(summaries[0]) if any(k in BUDGET for k in keys) else None
         for k in keys:
-            if k == "top3_ratio":
+            if k in ("top3_ratio", "budget_ratio"):
                 continue
-            got = [_metric(s, k) for s in summaries]
+            if k in BUDGET:
+                values[k] = (cost[k], None) if cost else None
+                continue
+            got = [_metric(s, k) for s in (pushed if k in PUSHED else summaries)]
+            if not got:
+                values[k] = None
+                continue
             if any(g is None for g in got):
                 values[k] = None
             elif len(got) == 1:
@@ -105,9 +139,33 @@ def load_rows(sweep, profile: str, cells_dir: Path, keys: tuple[str, ...]) -> li
             for s in summaries
         }
         rows.append(
-            Row(cell.name, cell.label, values, seeds=len(files), hashes=tuple(sorted(hashes, key=str)))
+            Row(
+                cell.name,
+                cell.label,
+                values,
+                seeds=len(files),
+                hashes=tuple(sorted(hashes, key=str)),
+                reference=_is_reference(cell.method),
+            )
         )
     return rows
+
+
+def _push_summaries(folder: Path, cell: str, summaries: list[dict]) -> list[dict]:
+    """The cell's push runs of the seeds it has, those of its own data and evaluator."""
+    own = {s.get("evaluator", {}).get("data_hash") for s in summaries}
+    found = [json.loads(f.read_text()) for f in sorted(folder.glob(f"{cell}_seed*.json"))]
+    return [s for s in found if s.get("evaluator", {}).get("data_hash") in own]
+
+
+def _push_spec(sweep, profile: str, cells_dir: Path) -> str:
+    """The pushes of the table's push runs, as their summaries record them (for the footer)."""
+    specs = set()
+    for f in sorted((cells_dir / profile / sweep.name / "pushes").glob("*.json")):
+        p = json.loads(f.read_text()).get("perturb")
+        if p:
+            specs.add(f"push:dv={p['dv']:g},every={p['every']:g}")
+    return ", ".join(sorted(specs))
 
 
 def _check_hashes(rows: list[Row]) -> tuple:
@@ -125,11 +183,11 @@ def _check_hashes(rows: list[Row]) -> tuple:
 
 
 def _ranks(rows: list[Row], key: str, direction: str, reference: float | None) -> dict[str, int]:
-    """cell -> 1 (best) or 2 (second) among the method rows (Phys-GT excluded)."""
+    """cell -> 1 (best) or 2 (second) among the method rows (Phys-GT and stand still excluded)."""
     scored = []
     for r in rows:
         v = r.values.get(key)
-        if r.cell == "physgt" or v is None:
+        if r.cell == "physgt" or r.reference or v is None:
             continue
         x = v[0]
         if direction == NEAR:
@@ -148,6 +206,14 @@ def _fmt(v, digits: int = 4) -> str:
     return f"{mean:.{digits}f}" + (f"±{ci:.{digits}f}" if ci is not None else "")
 
 
+def _fmt_budget(key: str, value) -> str:
+    if key == "parameters":
+        return f"{value / 1e6:.2f} M"
+    if key in ("train_hours", "budget_ratio"):
+        return f"{value:.2f}"
+    return str(value)
+
+
 def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
     """The table ``layout`` of ``sweep`` as {"md", "tex", "csv"}."""
     keys, paper_table = LAYOUTS[layout]
@@ -155,18 +221,24 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
     data_hash, ev_hash = _check_hashes(rows)
     gt = next((r for r in rows if r.cell == "physgt"), None)
     gt_top3 = gt.values.get("top3") if gt else None
+    mind = next((r for r in rows if r.cell == "mind"), None)
+    mind_hours = mind.values.get("train_hours") if mind else None
     for r in rows:
         if "top3_ratio" in keys and r.values.get("top3") and gt_top3:
             r.values["top3_ratio"] = (r.values["top3"][0] / gt_top3[0], None)
+        if "budget_ratio" in keys and r.values.get("train_hours") and mind_hours and mind_hours[0]:
+            r.values["budget_ratio"] = (r.values["train_hours"][0] / mind_hours[0], None)
     titles = {**{k: f"{t} {d}" for k, (t, d) in T2M.items()}, **{k: f"{t} {d}" for k, (t, d) in PHYSICS.items()},
-              "top3_ratio": "Top-3 / Phys-GT ↑"}  # fmt: skip
+              "top3_ratio": "Top-3 / Phys-GT ↑", **BUDGET}  # fmt: skip
     directions = {
         **{k: d for k, (_, d) in T2M.items()},
         **{k: d for k, (_, d) in PHYSICS.items()},
         "top3_ratio": UP,
     }
     ranks = {
-        k: _ranks(rows, k, directions[k], (gt.values.get(k) or (None,))[0] if gt else None) for k in keys
+        k: _ranks(rows, k, directions[k], (gt.values.get(k) or (None,))[0] if gt else None)
+        for k in keys
+        if k not in BUDGET
     }
     md = [f"| {'row'} | " + " | ".join(titles[k] for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
     tex = ["\\begin{tabular}{l" + "c" * len(keys) + "}", " & ".join(["", *[titles[k] for k in keys]]) + " \\\\",
@@ -184,9 +256,9 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
                 cells_tex.append("--")
                 flat += ["", ""]
                 continue
-            digits = 3 if k in ("fall_rate", "real_time_factor", "top3_ratio") else 4
-            text = _fmt(v, digits)
-            rank = ranks[k].get(r.cell)
+            digits = 3 if k in ("fall_rate", "fall_rate_push", "real_time_factor", "top3_ratio") else 4
+            text = _fmt_budget(k, v[0]) if k in BUDGET else _fmt(v, digits)
+            rank = ranks.get(k, {}).get(r.cell)
             cells_md.append(f"**{text}**" if rank == 1 else f"<u>{text}</u>" if rank == 2 else text)
             tex_text = text.replace("±", "$\\pm$")
             cells_tex.append(f"\\textbf{{{tex_text}}}" if rank == 1 else f"\\underline{{{tex_text}}}" if rank == 2
@@ -205,10 +277,19 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
     footer = (f"Profile {profile}; {reps if reps is not None else '?'} replications per caption; training seeds "
               f"{', '.join(map(str, seeds))}" + (" (rows of several seeds: mean of the seed means, 95 % interval over "
               "seeds)" if len(seeds) > 1 else "") + f"; data {data_hash}; evaluator {ev_hash}. "
-              "Bold: best, underlined: second among the methods; Diversity ranked by closeness to Phys-GT's. "
+              "Bold: best, underlined: second among the methods (Phys-GT and the stand-still floor are references, not ranked); Diversity ranked by closeness to Phys-GT's. "
               "Floating, joints: the lowest body joint centre, max(h - 5 mm, 0) (CLoSD's code); Floating, geometry: "
               "the lowest point of the collision geometry. Jerk: third difference of body positions. "
+              + ("Iterations, batch, parameters and training hours: what the rolled-out checkpoint's training cost "
+                 "(its stages' iterations, its last stage's batch, the tensors it samples with, the workspace's "
+                 "measured hours; harness/budget.py); Hours / MIND's: the budget ratio. " if "iterations" in keys else "")
               + sweep.footer.replace("\n", " "))  # fmt: skip
+    if any(k in PUSHED for k in keys):
+        spec = _push_spec(sweep, profile, cells_dir)
+        footer += (f" Falls under pushes: the fall rate under `--perturb {spec}` (docs/evaluation.md, Pushes), "
+                   "95 % interval of a proportion; Phys-GT's: the tracking expert tracking each test clip from "
+                   "the neutral pose under the same pushes (one attempt, no rewinds)." if spec else
+                   " Falls under pushes: no push runs (a profile's `perturb`).")  # fmt: skip
     paper = _paper_block(paper_table, rows)
     md_text = f"# {sweep.name}: {layout} ({profile})\n\n" + "\n".join(md) + f"\n\n{footer}\n" + paper
     return {"md": md_text, "tex": "\n".join(tex) + "\n", "csv": buf.getvalue()}
@@ -287,7 +368,7 @@ def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from harness.sweep_file import resolved_config
+    from harness.pipeline.sweep_file import resolved_config
 
     prof = sweep.profile(profile)
     rows = load_rows(sweep, profile, cells_dir, ("top3", "fid", "root_speed_m_s"))
@@ -348,7 +429,7 @@ FIGURES = {"latent": latent_figure, "scale": scale_figure}
 
 def make_tables(files: list[str], profile: str = DEFAULT_PROFILE, cells: str = "results/tables", out: str | None = None,
                 formats: tuple[str, ...] = ("md", "tex", "csv")) -> list[Path]:  # fmt: skip
-    from harness.sweep_file import read_sweep
+    from harness.pipeline.sweep_file import read_sweep
 
     cells_dir = Path(cells)
     out_dir = Path(out) if out else cells_dir / profile

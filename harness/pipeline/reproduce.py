@@ -144,8 +144,9 @@ def _evaluator_config(argv: list[str]) -> dict:
 
 def _train_config(argv: list[str]) -> dict:
     from harness.config import load
-    from harness.method_commands import TrainOptions, config_path
+    from harness.method_commands import TrainOptions
     from harness.methods import load_method
+    from harness.resolve import config_path
 
     opts = TrainOptions.from_args(_parse(argv))
     return asdict(
@@ -173,7 +174,7 @@ def _tables_config(argv: list[str]) -> dict:
     """The sweep file by its content (editing a cell or profile runs the stage again) and the
     profile, read from the stage's own ``sweep FILE ... [--profile P]`` line (below): the
     sweep command adopts this pipeline's stages, so the pipeline does not import it."""
-    from harness.sweep_file import DEFAULT_PROFILE, sweep_path
+    from harness.pipeline.sweep_file import DEFAULT_PROFILE, sweep_path
 
     if argv[0] != "sweep" or len(argv) < 2:
         raise ValueError(f"the tables stage runs `harness sweep FILE ...`, not `harness {' '.join(argv)}`")
@@ -185,7 +186,7 @@ def _tables_hash(out: Path) -> str:
     """Hash of the tables' CSV files (every value their .md and .tex show) without the columns
     of the metrics that time the machine (``tables.TIMED``): the same rollouts tabled again,
     after a resumed stage or on another machine, give the same hash."""
-    from harness.tables import TIMED
+    from harness.pipeline.tables import TIMED
 
     timed, h = tuple(f"{t}_" for t in TIMED), hashlib.sha256()
     for path in sorted((out / "tables").glob("*/*.csv")):
@@ -260,14 +261,16 @@ STAGES: tuple[Stage, ...] = (
     _run_stage("plan_track", 900, trained="closd"),  # the same planner, open loop
     # the paper's comparison tables, from the stages above: `harness sweep --reuse` adopts each
     # training and run that is exactly the comparison sweep's cell (its cpu profile is the
-    # default pipeline), so only the Phys-GT row's physics (seconds) is computed here
+    # default pipeline), so only the Phys-GT row's physics (seconds), the stand-still row (minutes)
+    # and, on the cpu profile, every row under pushes (its `perturb`: one replication each, the
+    # expert's for Phys-GT; about an hour on 2 cores) are computed here
     Stage(
         "tables",
         lambda o, w: ["sweep", "comparison", "--data", str(o / "physgt"), "--evaluator", str(o / "evaluator"),
                       "--cache", str(o / "sweeps"), "--out", str(o / "tables"), "--reuse", str(o), "--tables"],
         ("physgt", "evaluator", "mind", "run_mind", "pdp", "run_pdp", "uniphys", "run_uniphys", "closd",
          "run_closd", "run_plan_track"),
-        lambda o: o / "tables", _tables_hash, _tables_config, 60, summary_at=_tables_summary,
+        lambda o: o / "tables", _tables_hash, _tables_config, 4200, summary_at=_tables_summary,
     ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
@@ -277,7 +280,7 @@ def _smoke() -> dict[str, list[str]]:
     """The ``smoke`` profile's extra arguments per stage: tiny data, and the trainings and runs
     of the comparison sweep's own ``smoke`` profile (one definition, so that the tables stage
     adopts them as it adopts the default pipeline's on the ``cpu`` profile)."""
-    from harness.sweep_file import read_sweep
+    from harness.pipeline.sweep_file import read_sweep
 
     prof = read_sweep("comparison").profile("smoke")
     extra = {

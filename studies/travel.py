@@ -49,7 +49,7 @@ def travel(run: dict, physgt: dict, families: list[str] | None = None) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m evaluators.travel",
+        prog="python -m studies.travel",
         description="Root speed by family of a run against Phys-GT's, and its mean over the "
         "locomotion families: read next to the fall rate, since standing still never falls.",
     )

@@ -1,6 +1,6 @@
 """How well a method answers words beyond the library's caption templates.
 
-``python -m harness.phrasings FILE [--method M] [--ckpt PATH] [--evaluator DIR] [--seconds S]
+``python -m studies.phrasings FILE [--method M] [--ckpt PATH] [--evaluator DIR] [--seconds S]
 [--reps N] [--snap MODE] [--sampling JSON] [--out DIR]``: every caption of FILE (a TOML
 ``[families]`` table: family -> captions in one's own words) is rolled out with ``harness
 generate`` (``--snap`` as there; ``--sampling`` the method's options), and the evaluator names
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     from harness.config import json_object
     from harness.provenance import set_command
 
-    p = argparse.ArgumentParser(prog="python -m harness.phrasings", description=__doc__.split("\n\n")[1])
+    p = argparse.ArgumentParser(prog="python -m studies.phrasings", description=__doc__.split("\n\n")[1])
     p.add_argument("phrasings", metavar="FILE")
     p.add_argument("--method", default="mind")
     p.add_argument("--ckpt", metavar="PATH")

@@ -1,0 +1,1 @@
+"""Studies run with ``python -m studies.NAME``: one-off measurements that read rollouts, data and methods to explain a figure (they sit above the evaluators and the methods, and nothing imports them)."""

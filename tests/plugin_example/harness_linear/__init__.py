@@ -1,0 +1,1 @@
+"""The smallest learned method: PD targets as a linear map of the newest state."""
