@@ -4,8 +4,9 @@ expert's own on the library's clips, on val, in physics, from the neutral pose.
 ``python -m studies.plan_tracking --ckpt PATH --motions DIR [--guidance 1 5] [--per-family 4]
 [--seed 0] --out FILE.json``
 
-The episodes are the first ``per_family`` val clips of every family of the motion library
-(the caption each rollout answers is its clip's first caption, its length the clip's): the
+The episodes are the first ``per_family`` val clips of every family of the motion library, by
+clip id (the caption each rollout answers is its clip's first caption, its length the clip's
+as a test item's is): the
 expert tracking each clip itself (``methods.expert``: one attempt, default gains, no rewinds),
 and, at each guidance weight, the CLoSD planner's plans tracked by the same expert open loop
 (plan-then-track) and closed loop (CLoSD). A plan that passes ``studies.plan_quality`` (guidance
@@ -23,20 +24,14 @@ import numpy as np
 
 
 def val_items(motions: str, per_family: int, split: str = "val") -> list:
-    from harness.motion.store import load_library
-    from harness.rollout.loop import Item
+    """The first ``per_family`` clips of every family of ``split`` as rollout items (the same
+    episodes as ``studies.push_survival``'s choice of the push size)."""
+    from studies.push_survival import clip_items
 
-    per: dict[str, list] = {}
-    for clip in load_library(motions):
-        if clip.split == split:
-            per.setdefault(clip.family, []).append(clip)
-    if not per:
+    items = clip_items(motions, split, per_family)
+    if not items:
         raise ValueError(f"{motions}: no {split} clips")
-    return [
-        Item(c.captions[0], c.num_frames, c.clip_id, f)
-        for f, cs in sorted(per.items())
-        for c in cs[:per_family]
-    ]
+    return items
 
 
 def falls(rolls) -> dict:

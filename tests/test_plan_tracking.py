@@ -30,10 +30,10 @@ def test_the_episodes_are_the_first_clips_of_every_family_of_the_split(tmp_path)
     items = val_items(str(tmp_path / "m"), per_family=1, split=split)
     assert len(items) == len({c.family for c in clips}) and all(it.family for it in items)
     first = {}
-    for c in clips:
+    for c in sorted(clips, key=lambda c: c.clip_id):
         first.setdefault(c.family, c)
-    for it in items:
+    for it in items:  # frames: a clip of n frames is an episode of n - 1 steps, as a test item is
         c = first[it.family]
-        assert (it.clip_id, it.caption, it.frames) == (c.clip_id, c.captions[0], c.num_frames)
+        assert (it.clip_id, it.caption, it.frames) == (c.clip_id, c.captions[0], c.num_frames - 1)
     with pytest.raises(ValueError, match="no train_only clips"):
         val_items(str(tmp_path / "m"), 1, split="train_only")
