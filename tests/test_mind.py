@@ -268,7 +268,7 @@ def test_delta_actions_are_targets_minus_the_joint_angles_of_the_state(data):
     np.testing.assert_allclose(codec.decode(x, now), acts, atol=1e-6)
     # the model's target is the z-scored delta from the current joint angles
     q = joint_angles(now, data.stats["action_mean"], data.stats["action_std"])
-    np.testing.assert_allclose(x * codec.std + codec.mean, acts - q[:, None], atol=1e-6)
+    np.testing.assert_allclose(x * codec.delta.std + codec.delta.mean, acts - q[:, None], atol=1e-6)
     fitted = fit_delta(acts, now, data.stats)
     np.testing.assert_allclose(fitted["mean"], (acts - q[:, None]).reshape(-1, 69).mean(0))
     absolute = ActionCodec("absolute", batches.norm, data.stats)
