@@ -114,10 +114,11 @@ def test_the_diagnostic_end_to_end(tiny):
     assert set(s["texts"]["someone walks straight ahead"]["by_seed"]) == {"0", "1"}
     probe = s["probe"]
     # the EMA probe re-makes the initial weights from the seed: an EMA that is exactly those
-    # weights is unchanged when their share is taken out
+    # weights is unchanged when their share is taken out (up to the round-off of (v - s v) / (1 - s),
+    # which ten sampling steps carry to about 1e-6 of the jump; another init would move it by its size)
     assert probe["ema"]["initial_share"] == pytest.approx(0.9**10)
     assert probe["ema"]["jump_2f_m"]["shipped"] == pytest.approx(
-        probe["ema"]["jump_2f_m"]["without_initial_share"]
+        probe["ema"]["jump_2f_m"]["without_initial_share"], rel=1e-4
     )
     assert probe["interpolation"]["jump_1f_m"] == pytest.approx(
         probe["interpolation"]["jump_2f_m"] / 2, rel=0.2
