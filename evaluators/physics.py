@@ -19,8 +19,14 @@ from harness.motion.clip import FPS  # every trajectory runs at the clips' rate 
 # they live with the floor geometry, below both
 from harness.sim.ground import CONTACT_TOL, floating, foot_skate, max_penetration, penetration
 
-__all__ = ["CONTACT_TOL", "floating", "floating_joints", "foot_skate", "jerk", "limb_speed", "max_penetration",
-           "penetration", "root_excursion", "root_speed"]  # fmt: skip
+__all__ = ["CONTACT_TOL", "fall_rate_ci", "floating", "floating_joints", "foot_skate", "jerk", "limb_speed",
+           "max_penetration", "penetration", "root_excursion", "root_speed"]  # fmt: skip
+
+
+def fall_rate_ci(rate: float, rollouts: int) -> float:
+    """Half-width of the 95 % interval of a fall rate over ``rollouts`` rollouts (a proportion's
+    normal interval, 1.96 sqrt(p (1 - p) / n))."""
+    return 1.96 * float(np.sqrt(rate * (1 - rate) / rollouts))
 
 
 def floating_joints(body_pos: np.ndarray, tol: float = CONTACT_TOL) -> float:

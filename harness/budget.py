@@ -12,9 +12,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-#: the columns, in table order
-COLUMNS = ("iterations", "batch", "parameters", "train_hours")
-
 
 def of_checkpoint(ckpt: dict) -> dict:
     """The budget of a loaded checkpoint (a method's final checkpoint dict)."""
@@ -65,10 +62,3 @@ def budget(summary: dict) -> dict | None:
             return None
         source = f"{shipped} (the run's own {path} is not here)"
     return {**of_checkpoint(ckpt), "source": source}
-
-
-def ratio(row: dict | None, reference: dict | None) -> float | None:
-    """A row's measured training hours over the reference row's (MIND's): the budget ratio."""
-    if not row or not reference or not reference.get("train_hours"):
-        return None
-    return row["train_hours"] / reference["train_hours"]

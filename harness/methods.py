@@ -136,6 +136,12 @@ def trained_method(name: str) -> str:
     return getattr(load_method(name), "checkpoint_method", None) or name
 
 
+def needs_checkpoint(name: str) -> bool:
+    """Whether method ``name`` loads a trained checkpoint; a reference row (stand still, the
+    expert) declares ``needs_checkpoint = False`` and is rolled out without one or a training."""
+    return bool(getattr(load_method(name), "needs_checkpoint", True))
+
+
 def method_label(name: str) -> str:
     """What summaries and tables call method ``name``: its ``label``, or its name."""
     return getattr(load_method(name), "label", name)

@@ -12,10 +12,10 @@ loaded policy. Nothing here knows a particular method; they come through the reg
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from harness.methods import load_method, trained_method
+from harness.methods import load_method, method_label, needs_checkpoint, trained_method
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -139,11 +139,10 @@ class Resolved:
     cls: type
     checkpoint: Path | None
     policy: object
-    sampling: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
-        return getattr(self.cls, "label", self.cls.name)
+        return method_label(self.cls.name)
 
 
 def resolve_policy(method: str, ckpt: str | Path | None = None, sampling: dict | None = None) -> Resolved:
@@ -152,11 +151,11 @@ def resolve_policy(method: str, ckpt: str | Path | None = None, sampling: dict |
     sampling = dict(sampling or {})
     cls = load_method(method)
     check_sampling(cls, sampling)
-    if not getattr(cls, "needs_checkpoint", True):  # a reference row (stand) loads none
-        return Resolved(cls, None, cls.load(None, **sampling), sampling)
+    if not needs_checkpoint(method):  # a reference row (stand still, the expert) loads none
+        return Resolved(cls, None, cls.load(None, **sampling))
     path = Path(ckpt) if ckpt else default_checkpoint(method)
     if path is None:
         raise ValueError(
             f"no {method} checkpoint: pass --ckpt, or train one with `harness train --method {trained_method(method)}`"
         )
-    return Resolved(cls, path, cls.load(path, **sampling), sampling)
+    return Resolved(cls, path, cls.load(path, **sampling))

@@ -16,8 +16,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-
+from evaluators.physics import fall_rate_ci
 from harness.io import write_json_atomic
 from harness.rollout.loop import Item, rollout
 from harness.rollout.perturb import PushSpec
@@ -47,7 +46,7 @@ def survival(items: list[Item], spec: PushSpec | None, motions: str, seed: int =
     p = falls / n
     by_family = Counter(r.family for r in rolls if r.fallen)
     return {"perturb": spec.to_dict() if spec else None, "rollouts": n, "falls": int(falls), "fall_rate": p,
-            "fall_rate_ci": 1.96 * float(np.sqrt(p * (1 - p) / n)), "up_rate": 1 - p,
+            "fall_rate_ci": fall_rate_ci(p, n), "up_rate": 1 - p,
             "falls_by_family": dict(sorted(by_family.items())), "seconds": time.perf_counter() - t0}  # fmt: skip
 
 

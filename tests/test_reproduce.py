@@ -120,3 +120,12 @@ def test_tables_hash_follows_the_values_not_the_machines_speed(tmp_path):
     assert rp._tables_hash(tmp_path) == first
     table.write_text(head + "MIND,1,3.06,0.20,7.867,\n")
     assert rp._tables_hash(tmp_path) != first
+
+
+def test_a_run_stage_s_key_holds_no_pushes_unless_it_is_pushed():
+    """``--perturb`` came after the pipeline's run stages: a run without pushes keys as before
+    (its options without the field), so an existing pipeline's runs stay current."""
+    argv = ["run", "--method", "mind", "--ckpt", "runs/mind/cpu/model.pt", "--evaluator", "runs/evaluator"]
+    assert "perturb" not in rp.run_config(argv)["options"]
+    pushed = rp.run_config([*argv, "--perturb", "push:dv=0.1,every=2"])["options"]
+    assert pushed["perturb"] == "push:dv=0.1,every=2"

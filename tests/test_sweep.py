@@ -190,7 +190,10 @@ def test_a_dry_run_before_the_pipeline_lists_every_job_and_what_makes_its_inputs
             "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "tables")]  # fmt: skip
     assert main([*args, "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert f"needs --data {tmp_path / 'physgt'} (the Phys-GT dataset): made by `harness reproduce --out {tmp_path} --until physgt`" in out
+    assert (
+        f"needs --data {tmp_path / 'physgt'} (the Phys-GT dataset): made by `harness reproduce --out {tmp_path} --until physgt`"
+        in out
+    )
     assert f"made by `harness reproduce --out {tmp_path} --until evaluator`" in out
     cells = {c.name for c in read_sweep("comparison").cells}
     listed = {line.split("] ")[1].split(" seed")[0] for line in out.splitlines() if "to do, once" in line}

@@ -163,6 +163,8 @@ def run_config(argv: list[str]) -> dict:
     }
     if fields.get("device") == "cpu":  # the stages run on the CPU: keys as before devices existed
         fields.pop("device")
+    if fields.get("perturb") is None:  # without pushes: keys as before --perturb existed
+        fields.pop("perturb")
     return {"options": fields, "protocol": opts.resolved_protocol().to_dict()}
 
 

@@ -80,7 +80,7 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     """Every job of the sweep, configs resolved and validated first (a bad cell fails the
     whole sweep before anything runs)."""
     from harness.data.episodes import load_dataset
-    from harness.methods import available_methods, load_method, trained_method
+    from harness.methods import available_methods, needs_checkpoint, trained_method
 
     prof = sweep.profile(profile)
     seeds = seeds or list(prof.get("seeds", [0]))
@@ -120,7 +120,7 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             continue
         if cell.method not in known:
             continue  # not built yet: the tables print its note
-        if not getattr(load_method(cell.method), "needs_checkpoint", True):  # a reference row: no training
+        if not needs_checkpoint(cell.method):  # a reference row: no training
             payload = {"kind": "run", "method": cell.method, "evaluator": ev_hash, "run": run_keyed}
             argv = ("run", "--method", cell.method, "--evaluator", str(evaluator), *run_args)
             rkey = _key(payload)
@@ -162,7 +162,9 @@ def missing_inputs(data: Path, evaluator: Path) -> list[tuple[str, str]]:
     Phys-GT dataset and the evaluator, both stages of ``harness reproduce``."""
     out = []
     if not (data / "manifest.json").is_file():
-        out.append((f"--data {data} (the Phys-GT dataset)", f"harness reproduce --out {data.parent} --until physgt"))
+        out.append(
+            (f"--data {data} (the Phys-GT dataset)", f"harness reproduce --out {data.parent} --until physgt")
+        )
     if not (evaluator / "evaluator.pt").is_file():
         out.append((f"--evaluator {evaluator} (the evaluator)",
                     f"harness reproduce --out {evaluator.parent} --until evaluator"))  # fmt: skip

@@ -42,7 +42,7 @@ PUSHED = ("fall_rate_push",)
 # metrics that time the machine rather than measure the rollouts: the same rollouts give others
 # on another machine or another load (the pipeline's tables hash leaves their columns out)
 TIMED = ("real_time_factor",)
-# what each row's training cost (harness.pipeline.budget), read from the checkpoint its run
+# what each row's training cost (harness.budget), read from the checkpoint its run
 # rolled out; not ranked. "budget_ratio": its training hours over MIND's row's
 BUDGET = {"iterations": "Iterations", "batch": "Batch", "parameters": "Parameters",
           "train_hours": "Training [h]", "budget_ratio": "Hours / MIND's"}  # fmt: skip
@@ -75,10 +75,10 @@ def _is_reference(method: str) -> bool:
     """The Phys-GT row, or a method that loads no checkpoint (the stand-still floor)."""
     if method == "physgt":
         return True
-    from harness.methods import load_method
+    from harness.methods import needs_checkpoint
 
     try:
-        return not getattr(load_method(method), "needs_checkpoint", True)
+        return not needs_checkpoint(method)
     except ValueError:  # not built yet
         return False
 
@@ -92,8 +92,9 @@ def _metric(summary: dict, key: str):
     if key == "fall_rate_push":  # a push run's fall rate, with a proportion's normal interval
         if "fall_rate" not in summary or not isinstance(summary.get("rollouts"), int):
             return None
-        p, n = summary["fall_rate"], summary["rollouts"]
-        return (p, 1.96 * float(np.sqrt(p * (1 - p) / n)))
+        from evaluators.physics import fall_rate_ci
+
+        return (summary["fall_rate"], fall_rate_ci(summary["fall_rate"], summary["rollouts"]))
     if key == "real_time_factor":
         if summary.get("simulated_seconds") and summary.get("rollout_seconds"):
             return (summary["simulated_seconds"] / summary["rollout_seconds"], None)

@@ -33,7 +33,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-FPS = 30.0
+from harness.motion.clip import FPS
+
 KINDS = ("push",)
 
 
@@ -61,7 +62,7 @@ class PushSpec:
 
     def __post_init__(self):
         if self.kind not in KINDS:
-            raise ValueError(f"perturbation kind {self.kind!r}: one of {', '.join(KINDS)}")
+            raise ValueError(f"push field kind {self.kind!r}: one of {', '.join(KINDS)}")
         for name in ("dv", "every"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -133,8 +134,6 @@ def parse_perturb(text: str | dict | PushSpec | None) -> PushSpec | None:
     unknown = sorted(set(fields) - set(known))
     if unknown:
         raise ValueError(f"--perturb: unknown field(s) {', '.join(unknown)}; known: {', '.join(known)}")
-    if fields["kind"] not in KINDS:
-        raise ValueError(f"--perturb: field kind {fields['kind']!r}: one of {', '.join(KINDS)}")
     if "dv" not in fields:
         raise ValueError("--perturb: field dv (the push size, m/s) is required, e.g. push:dv=0.5,every=2")
     return PushSpec(**fields)

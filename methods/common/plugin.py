@@ -10,7 +10,7 @@ A plugin (``harness.methods``' ``Method`` contract) built on ``MethodPlugin`` st
   whose config it has rebuilt; ``load`` attaches the checkpoint as ``policy.checkpoint``.
 
 An error ``build`` raises about the checkpoint (a ``ValueError``) comes back naming its file.
-A plugin that does not fit (no checkpoint, another method's) overrides ``train`` or ``load``.
+A row with no training and no checkpoint builds on ``ReferenceRow`` and defines ``make``.
 """
 
 from __future__ import annotations
@@ -61,3 +61,29 @@ class MethodPlugin:
     @classmethod
     def build(cls, ckpt: dict, cfg, **sampling):
         raise TypeError(f"plugin {cls.__name__} defines no build(ckpt, cfg, **sampling) and no load")
+
+
+class ReferenceRow(MethodPlugin):
+    """A row with no training and no checkpoint (stand still, the expert): ``harness run``
+    loads it with ``load(None, **sampling)``, which calls ``make(**sampling)``; ``train`` says
+    why it needs none (``no_training``)."""
+
+    needs_checkpoint: ClassVar[bool] = False
+    no_training: ClassVar[str]
+
+    @classmethod
+    def train(cls, data, cfg, out: Path, progress: bool = True, provenance: dict | None = None,
+              stop_after: int | None = None) -> Path | None:  # fmt: skip
+        raise ValueError(
+            f"method {cls.name} needs no training: {cls.no_training} (harness run --method {cls.name})"
+        )
+
+    @classmethod
+    def load(cls, checkpoint: str | Path | None = None, **sampling):
+        if checkpoint is not None:
+            raise ValueError(f"method {cls.name} takes no checkpoint, got {checkpoint}")
+        return cls.make(**sampling)
+
+    @classmethod
+    def make(cls, **sampling):
+        raise TypeError(f"reference row {cls.__name__} defines no make(**sampling)")

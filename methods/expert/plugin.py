@@ -8,10 +8,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from harness.methods import SamplingOption
+from methods.common.plugin import ReferenceRow
 from methods.expert.config import ExpertConfig
 
 
-class Expert:
+class Expert(ReferenceRow):
     name = "expert"
     label = "Phys-GT expert (tracks the clip)"
     config_class = ExpertConfig
@@ -20,22 +21,13 @@ class Expert:
             "motions", str, "the motion library with the episodes' clips (default runs/motions)", "DIR"
         ),
     )
-    needs_checkpoint = False
+    no_training = "it is the tracking expert"
 
     @classmethod
-    def train(cls, data, cfg: ExpertConfig, out: Path, progress: bool = True, provenance: dict | None = None,
-              stop_after: int | None = None) -> Path | None:  # fmt: skip
-        raise ValueError(
-            "method expert needs no training: it is the tracking expert (harness run --method expert)"
-        )
-
-    @classmethod
-    def load(cls, checkpoint: str | Path | None = None, motions: str | None = None):
+    def make(cls, motions: str | None = None):
         from harness.motion.store import load_library
         from methods.expert.policy import ExpertPolicy
 
-        if checkpoint is not None:
-            raise ValueError(f"method expert takes no checkpoint, got {checkpoint}")
         cfg = ExpertConfig(motions=motions or ExpertConfig.motions)
         if not Path(cfg.motions, "manifest.json").is_file():
             raise ValueError(f"no motion library at {cfg.motions}: build it with "

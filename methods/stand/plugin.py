@@ -3,30 +3,18 @@ row's top-3 reads against it: what a motion that ignores the caption scores."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
+from methods.common.plugin import ReferenceRow
 from methods.stand.config import StandConfig
 
 
-class Stand:
+class Stand(ReferenceRow):
     name = "stand"
     label = "Stand still (floor)"
     config_class = StandConfig
-    sampling_options = ()
-    #: ``harness run --method stand`` needs no ``--ckpt``
-    needs_checkpoint = False
+    no_training = "it holds the neutral pose"
 
     @classmethod
-    def train(cls, data, cfg: StandConfig, out: Path, progress: bool = True, provenance: dict | None = None,
-              stop_after: int | None = None) -> Path | None:  # fmt: skip
-        raise ValueError(
-            "method stand needs no training: it holds the neutral pose (harness run --method stand)"
-        )
-
-    @classmethod
-    def load(cls, checkpoint: str | Path | None = None):
+    def make(cls):
         from methods.stand.policy import StandPolicy
 
-        if checkpoint is not None:
-            raise ValueError(f"method stand takes no checkpoint, got {checkpoint}")
         return StandPolicy()
