@@ -42,6 +42,8 @@ examples:
                                             train and roll out the ablation's cells (cached)
   harness tables configs/sweeps/*.toml --profile cpu
                                             the paper's tables from the cells' summaries
+  harness tune configs/tuning/val.toml --jobs 2
+                                            every method's open settings chosen on val, one rule
   harness replay --rollouts runs/run/mind --out mind.rrd
   harness render --rollouts runs/run/mind --out mind.png --families walk_forward,wave_one_hand
                                             a picture strip of saved rollouts
@@ -56,7 +58,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     from harness import generate, method_commands, snap
     from harness.expert import commands as expert_commands
     from harness.motion import commands as motion_commands
-    from harness.pipeline import reproduce, sweep, tables
+    from harness.pipeline import reproduce, sweep, tables, tune
     from harness.rollout import render, sim_commands
 
     parser = argparse.ArgumentParser(
@@ -77,6 +79,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     snap.add_parser(sub)
     sweep.add_parser(sub)
     tables.add_parser(sub)
+    tune.add_parser(sub)
     render.add_parser(sub)
     return parser
 

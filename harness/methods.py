@@ -68,6 +68,9 @@ class SamplingOption:
     help: str
     metavar: str = "X"
     minimum: float | None = None  # refused below this (by the CLI, naming the flag)
+    #: the method's paper leaves it open: ``harness tune`` chooses it on val, by one rule for
+    #: every method (configs/tuning/); the others are fixed by the paper or are diagnostics
+    open: bool = False
 
     @property
     def flag(self) -> str:

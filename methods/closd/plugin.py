@@ -20,7 +20,7 @@ class CLoSD(MethodPlugin):
     checkpoint_method = "closd"
     sampling_options = (
         SamplingOption("guidance", float, "the planner's classifier-free guidance scale (default: the config's, 5)",
-                       "W", 0.0),
+                       "W", 0.0, open=True),
         SamplingOption("tracker", str, "the tracking expert's one gain set, as JSON fields over its defaults, "
                        "e.g. '{\"mu\": 0.7}' (default: the config's expert_config)", "JSON"),
     )  # fmt: skip

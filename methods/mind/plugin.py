@@ -26,7 +26,7 @@ class MIND(MethodPlugin):
     trainer = "methods.mind.train:train"
     sampling_options = (
         SamplingOption("guidance", float, "classifier-free guidance scale of HIP, IIP and ADiT (default: the "
-                       "config's); 0 masks the text everywhere, 1 is unguided", "W", 0.0),
+                       "config's); 0 masks the text everywhere, 1 is unguided", "W", 0.0, open=True),
         SamplingOption("action_guidance", float, "ADiT's own guidance scale (default: the config's "
                        "action_guidance, else --guidance)", "W", 0.0),
         SamplingOption("sample_steps", int, "DDIM sampling steps (default: the config's)", "N", 1),

@@ -14,9 +14,11 @@ class UniPhys(MethodPlugin):
     config_class = UniPhysConfig
     trainer = "methods.uniphys.train:train"
     sampling_options = (
-        SamplingOption("guidance", float, "classifier-free guidance scale (default: the config's, 2.5)", "W", 0.0),
+        SamplingOption("guidance", float, "classifier-free guidance scale (default: the config's, 2.5)", "W", 0.0,
+                       open=True),
         SamplingOption("schedule", str, "pyramid: a frame starts denoising once the previous one is clean (the "
-                       "public code); full: a chunk's frames together (default: the config's)", "pyramid|full"),
+                       "public code); full: a chunk's frames together (default: the config's)", "pyramid|full",
+                       open=True),
     )  # fmt: skip
 
     @classmethod
