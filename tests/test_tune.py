@@ -94,3 +94,29 @@ def test_a_tiny_tuning_runs_its_points_on_val_resumes_and_writes_the_val_table(t
     capsys.readouterr()
     assert main(["tune", *args, "--dry-run"]) == 0  # both points are cached now
     assert [p["done"] for p in json.loads(capsys.readouterr().out)["mind"]["points"]] == [True, True]
+
+
+def test_a_val_sweeps_choice_table_judges_every_cell_against_the_first_by_the_same_rule(tmp_path):
+    from harness.pipeline.tables import make_tables
+
+    cells = tmp_path / "cells" / "cpu" / "mind_choices"
+    cells.mkdir(parents=True)
+
+    def summary(top3, falls, split="val"):
+        return {"split": split, "rollouts": 1000, "fall_rate": falls,
+                "metrics": {"reps": 2, "pairs_per_rep": 500, "top3": {"mean": top3, "ci": 0.0}}}  # fmt: skip
+
+    for name, (t, f) in {
+        "shipped": (0.60, 0.15),
+        "no_state_adaln": (0.61, 0.14),
+        "hip_clean": (0.70, 0.14),
+    }.items():
+        (cells / f"{name}_seed0.json").write_text(json.dumps(summary(t, f)))
+    written = make_tables(["mind_choices"], "cpu", str(tmp_path / "cells"), str(tmp_path / "out"))
+    doc = json.loads((tmp_path / "out" / "mind_choices_choice.json").read_text())
+    assert doc["default"] == "shipped" and doc["chosen"] == "hip_clean" and doc["complete"] is False
+    table = next(p for p in written if p.suffix == ".md").read_text()
+    assert "within the intervals of the default" in table and "not run yet" in table
+    (cells / "w192_seed0.json").write_text(json.dumps(summary(0.9, 0.0, split="test")))
+    with pytest.raises(ValueError, match="choices are made on val"):
+        make_tables(["mind_choices"], "cpu", str(tmp_path / "cells"), str(tmp_path / "out"))

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.budget import budget
-from harness.io import write_text_atomic
+from harness.io import write_json_atomic, write_text_atomic
 from harness.pipeline.sweep_file import DEFAULT_PROFILE, SWEEPS_DIR
 
 PAPER_VALUES = SWEEPS_DIR / "paper_values.csv"
@@ -425,7 +425,63 @@ def scale_figure(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
     return _save_figure(fig, buf.getvalue(), out, sweep.name)
 
 
-FIGURES = {"latent": latent_figure, "scale": scale_figure}
+def choice_table(sweep, profile: str, cells_dir: Path, out: Path) -> list[Path]:
+    """A val sweep's choice: every cell against the first (the default), by the one rule of
+    ``harness tune`` (``tune.choose``: a cell replaces the default only if it is at least as
+    good on top-3 and falls and better on one, beyond the intervals). OUT/<sweep>_choice.md and
+    .json; a cell not run yet is listed and not judged."""
+    from harness.pipeline.tune import choose, figures
+
+    judged, rows = [], []
+    for cell in sweep.cells:
+        files = sorted((cells_dir / profile / sweep.name).glob(f"{cell.name}_seed*.json"))
+        if len(files) > 1:
+            raise ValueError(f"{sweep.path}: cell {cell.name} has {len(files)} seeds; a choice reads one")
+        summary = json.loads(files[0].read_text()) if files else None
+        if summary is not None and summary.get("split") != "val":
+            raise ValueError(f"{files[0]}: a {summary.get('split')} run; choices are made on val")
+        rows.append((cell, figures(summary) if summary else None))
+        if summary:
+            judged.append(len(rows) - 1)
+    if not rows or rows[0][1] is None:
+        lines = [
+            f"# {sweep.name}: the choice",
+            "",
+            f"The default ({sweep.cells[0].name}) is not run yet.",
+            "",
+        ]
+        write_text_atomic(out / f"{sweep.name}_choice.md", "\n".join(lines))
+        return [out / f"{sweep.name}_choice.md"]
+    chosen, why = choose([rows[i][1] for i in judged], 0)
+    verdict = dict(zip(judged, why, strict=True))
+    lines = [f"# {sweep.name}: the choice on val", "",
+             "Rule (harness tune's `dominates_default`): a cell replaces the first (the default) only if it is at "
+             "least as good on top-3 and on falls and better on one, each beyond the two cells' 95 % half-widths "
+             "together.", "", "| cell | top-3 | falls | rollouts | |", "|---|---|---|---|---|"]  # fmt: skip
+    doc = []
+    for i, (cell, f) in enumerate(rows):
+        if f is None:
+            lines.append(f"| {cell.label} | — | — | — | {cell.note or 'not run yet'} |")
+            doc.append({"cell": cell.name, "figures": None})
+            continue
+        mark = ("**chosen** " if judged[chosen] == i else "") + verdict[i]
+        lines.append(f"| {cell.label} | {f['top3']:.3f} ± {f['top3_ci']:.3f} | {100 * f['fall_rate']:.1f} % ± "
+                     f"{100 * f['fall_ci']:.1f} | {f['rollouts']} | {mark} |")  # fmt: skip
+        doc.append({"cell": cell.name, "figures": f, "why": verdict[i]})
+    complete = len(judged) == len(rows)
+    lines += [
+        "",
+        f"Chosen: {rows[judged[chosen]][0].name}" + ("" if complete else " (of the cells run so far)"),
+        "",
+    ]
+    md, js = out / f"{sweep.name}_choice.md", out / f"{sweep.name}_choice.json"
+    write_text_atomic(md, "\n".join(lines))
+    write_json_atomic(js, {"sweep": sweep.name, "default": sweep.cells[0].name, "chosen": rows[judged[chosen]][0].name,
+                           "complete": complete, "cells": doc})  # fmt: skip
+    return [md, js]
+
+
+FIGURES = {"latent": latent_figure, "scale": scale_figure, "choice": choice_table}
 
 
 def make_tables(files: list[str], profile: str = DEFAULT_PROFILE, cells: str = "results/tables", out: str | None = None,
