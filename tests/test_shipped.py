@@ -59,7 +59,10 @@ def test_shipped_checkpoint_is_its_cpu_config(method):
     from harness.resolve import config_path
 
     trained = json.loads((SHIPPED / method / "cpu" / "summary.json").read_text())["config"]
-    resolved = asdict(load(load_method(method).config_class, config_path(method, "cpu"), {}))
+    cfg = load(load_method(method).config_class, config_path(method, "cpu"), {})
+    # to_dict: a config's own key, which leaves out fields added since at the defaults that train
+    # what was trained before them (MINDConfig's caption options)
+    resolved = cfg.to_dict() if hasattr(cfg, "to_dict") else asdict(cfg)
     assert trained == json.loads(json.dumps(resolved))  # through JSON, as the summary was written
 
 

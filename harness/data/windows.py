@@ -13,6 +13,8 @@ Normalisation (statistics from ``stats.json``, i.e. the train split):
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,6 +94,54 @@ class WindowSpec:
                 raise ValueError(f"WindowSpec.{name} = {getattr(self, name)}, expected >= {low}")
 
 
+@dataclass(frozen=True)
+class CaptionDraw:
+    """How a window's caption is drawn. The defaults draw one of its episode's captions, as
+    always; each option below draws its own numbers from (seed, epoch, window), so with both
+    probabilities 0 the items are those of a dataset without them, bit for bit.
+
+    * ``paraphrase``: probability that the drawn caption is replaced by one of its
+      ``paraphrases`` paraphrases (``harness.motion.paraphrase``, indices 0..n-1: a fixed,
+      finite set per caption, which a token cache can hold);
+    * ``segment``: probability that a window whose current frame lies in a later segment of a
+      composition clip (``harness.motion.segments``: the wave of walk_then_wave) takes a caption
+      of that segment's behaviour instead of the whole clip's (``WindowDataset(segments=...)``).
+    """
+
+    paraphrase: float = 0.0
+    paraphrases: int = 8
+    segment: float = 0.0
+
+    def __post_init__(self):
+        for name in ("paraphrase", "segment"):
+            if not 0.0 <= float(getattr(self, name)) <= 1.0:
+                raise ValueError(
+                    f"CaptionDraw.{name} = {getattr(self, name)}, expected a probability in [0, 1]"
+                )
+        if int(self.paraphrases) < 1:
+            raise ValueError(f"CaptionDraw.paraphrases = {self.paraphrases}, expected >= 1")
+
+    @property
+    def off(self) -> bool:
+        return self.paraphrase == 0.0 and self.segment == 0.0
+
+
+# salts of the draws after the caption index's (which keeps the plain three-value hash)
+_SEGMENT_DRAW, _SEGMENT_PICK, _PARAPHRASE_DRAW, _PARAPHRASE_PICK = 1, 2, 3, 4
+
+
+def _unit(h: int) -> float:
+    """A 64-bit hash as a float in [0, 1)."""
+    return (h >> 11) / float(1 << 53)
+
+
+@functools.lru_cache(maxsize=1 << 16)
+def _paraphrase(caption: str, family: str, index: int) -> str:
+    from harness.motion.paraphrase import paraphrase
+
+    return paraphrase(caption, family, index)
+
+
 class WindowDataset(torch.utils.data.Dataset):
     """One item per current frame t (0, stride, 2*stride, ... < T) of every successful
     episode of ``split``:
@@ -106,10 +156,16 @@ class WindowDataset(torch.utils.data.Dataset):
       ``"future_mask"`` (L,) True for real frames;
     * ``"actions"`` (chunk, 69): actions t .. t+chunk-1, past the end the last action
       repeated; ``"action_mask"`` (chunk,);
-    * ``"episode"``: the episode's row index in ``data.episodes``; ``"t"``: the frame.
+    * ``"episode"``: the episode's row index in ``data.episodes``; ``"t"``: the frame;
+    * with ``captions.segment`` > 0 only, ``"segment"``: 0 when the caption is the episode's,
+      s >= 1 when it is that of the episode's segment s (``segment_bounds`` gives its frames).
 
-    With ``normalize`` states are z-scored and actions mapped to [-1, 1] (``self.normalizer``
-    inverts them). The window index is precomputed as arrays (``win_episode``, ``win_t``).
+    ``captions`` (``CaptionDraw``) may replace the drawn caption by a paraphrase or, in a
+    later segment of a composition clip, by a caption of that segment; ``segments`` maps clip
+    ids to their later segments (``harness.motion.segments.library_segments``) and is needed
+    only for the latter. With ``normalize`` states are z-scored and actions mapped to [-1, 1]
+    (``self.normalizer`` inverts them). The window index is precomputed as arrays
+    (``win_episode``, ``win_t``).
     """
 
     def __init__(
@@ -120,8 +176,15 @@ class WindowDataset(torch.utils.data.Dataset):
         normalize: bool = True,
         clean_only: bool = False,
         seed: int = 0,
+        captions: CaptionDraw = CaptionDraw(),
+        segments: Mapping[str, Sequence] | None = None,
     ):
+        if captions.segment > 0 and segments is None:
+            raise ValueError(
+                "WindowDataset: CaptionDraw.segment > 0 needs segments (clip id -> later segments)"
+            )
         self.data = data
+        self.draw = captions
         self.split = split
         self.spec = spec
         self.normalize = normalize
@@ -133,6 +196,13 @@ class WindowDataset(torch.utils.data.Dataset):
         self._offset = self.episodes["row_offset"].to_numpy(np.int64)
         self._frames = self.episodes["row_count"].to_numpy(np.int64)
         self._captions = [list(c) for c in self.episodes["captions"]]
+        self._family = [str(f) for f in self.episodes["family"]]
+        # per episode, its later segments that start inside it: [(start, family, captions)]
+        self._segments: list[list[tuple[int, str, list[str]]]] = [[] for _ in self._captions]
+        if segments is not None:
+            for k, (clip, frames) in enumerate(zip(self.episodes["clip_id"], self._frames, strict=True)):
+                self._segments[k] = [(int(g.start), g.family, list(g.captions)) for g in segments.get(clip, ())
+                                     if 0 < int(g.start) < int(frames)]  # fmt: skip
         stride = int(spec.stride)
         per = (self._frames + stride - 1) // stride
         first = np.cumsum(per) - per
@@ -152,6 +222,62 @@ class WindowDataset(torch.utils.data.Dataset):
     def caption_index(self, i: int) -> int:
         return _mix(self.seed, self.epoch, i) % len(self._captions[self._k[i]])
 
+    def segment_of(self, k: int, t: int) -> int:
+        """The segment of episode ``k`` (its position in this split) that frame ``t`` lies in:
+        0 the first (before any later segment starts), s >= 1 its s-th later segment."""
+        return sum(1 for start, _, _ in self._segments[k] if t >= start)
+
+    def segment_bounds(self, k: int, s: int) -> tuple[int, int]:
+        """(first frame, end frame) of segment ``s`` >= 1 of episode ``k``."""
+        segs = self._segments[k]
+        end = segs[s][0] if s < len(segs) else int(self._frames[k])
+        return segs[s - 1][0], end
+
+    def text(self, i: int) -> tuple[str, int]:
+        """Window ``i``'s caption and the segment it describes (0: the whole episode)."""
+        k, t = self._k[i], int(self.win_t[i])
+        text, family, segment = self._captions[k][self.caption_index(i)], self._family[k], 0
+        if self.draw.off:
+            return text, segment
+        s = self.segment_of(k, t) if self.draw.segment > 0 else 0
+        if s and _unit(_mix(self.seed, self.epoch, i, _SEGMENT_DRAW)) < self.draw.segment:
+            _, family, caps = self._segments[k][s - 1]
+            text, segment = caps[_mix(self.seed, self.epoch, i, _SEGMENT_PICK) % len(caps)], s
+        if (
+            self.draw.paraphrase > 0
+            and _unit(_mix(self.seed, self.epoch, i, _PARAPHRASE_DRAW)) < self.draw.paraphrase
+        ):
+            j = _mix(self.seed, self.epoch, i, _PARAPHRASE_PICK) % int(self.draw.paraphrases)
+            text = _paraphrase(text, family, j)
+        return text, segment
+
+    def segment_sequences(self, n_frames: int) -> dict[tuple[int, int], np.ndarray]:
+        """(episode row, segment s >= 1) -> that segment's states, z-scored (with ``normalize``)
+        and resampled to (n_frames, 358) float32 as ``whole_sequences`` does a whole episode: the
+        whole-sequence target of a window whose caption is its segment's."""
+        out = {}
+        for k, segs in enumerate(self._segments):
+            off = int(self._offset[k])
+            for s in range(1, len(segs) + 1):
+                lo, hi = self.segment_bounds(k, s)
+                x = np.asarray(self.data.states[off + lo : off + hi], dtype=np.float64)
+                if self.normalize:
+                    x = self.normalizer.norm_state(x)
+                out[(int(self._ep_row[k]), s)] = resample(x, int(n_frames)).astype(np.float32)
+        return out
+
+    def texts(self) -> list[str]:
+        """Every caption an item can carry under this draw, sorted: the episodes' captions, with
+        ``segment`` their segments' too, with ``paraphrase`` every one's paraphrases 0..n-1. A
+        token cache filled with them once (``TokenCache.add``) holds every caption training asks."""
+        pairs = {(c, f) for caps, f in zip(self._captions, self._family, strict=True) for c in caps}
+        if self.draw.segment > 0:
+            pairs |= {(c, f) for segs in self._segments for _, f, caps in segs for c in caps}
+        out = {c for c, _ in pairs}
+        if self.draw.paraphrase > 0:
+            out |= {_paraphrase(c, f, j) for c, f in pairs for j in range(int(self.draw.paraphrases))}
+        return sorted(out)
+
     def __getitem__(self, i) -> dict:
         n = len(self.win_t)
         i = int(i)
@@ -170,8 +296,9 @@ class WindowDataset(torch.utils.data.Dataset):
             states = self.normalizer.norm_state(states)
             actions = self.normalizer.norm_action(actions)
         h = len(hi)
-        return {
-            "text": self._captions[k][self.caption_index(i)],
+        text, segment = self.text(i)
+        item = {
+            "text": text,
             "history": torch.from_numpy(np.ascontiguousarray(states[:h], dtype=np.float32)),
             "history_mask": torch.from_numpy(hi >= 0),
             "future": torch.from_numpy(np.ascontiguousarray(states[h:], dtype=np.float32)),
@@ -181,6 +308,9 @@ class WindowDataset(torch.utils.data.Dataset):
             "episode": int(self._ep_row[k]),
             "t": t,
         }
+        if self.draw.segment > 0:
+            item["segment"] = segment
+        return item
 
 
 def resample(x: np.ndarray, n: int) -> np.ndarray:

@@ -149,9 +149,9 @@ def _train_config(argv: list[str]) -> dict:
     from harness.resolve import config_path
 
     opts = TrainOptions.from_args(_parse(argv))
-    return asdict(
-        load(load_method(opts.method).config_class, config_path(opts.method, opts.config), opts.sets)
-    )
+    cfg = load(load_method(opts.method).config_class, config_path(opts.method, opts.config), opts.sets)
+    # the config's own key, as the sweep's (sweep_file.resolved_config)
+    return cfg.to_dict() if hasattr(cfg, "to_dict") else asdict(cfg)
 
 
 def run_config(argv: list[str]) -> dict:

@@ -113,7 +113,9 @@ def resolved_config(cell: Cell, prof: dict, seed: int) -> dict:
     cfg = load(
         cls.config_class, config_path(method, prof.get("config", "cpu")), cell_overrides(cell, prof, seed)
     )
-    return asdict(cfg)
+    # the config's own key (to_dict: a field added later is left out at the default that trains
+    # what was trained before it, so a cached training keeps its key)
+    return cfg.to_dict() if hasattr(cfg, "to_dict") else asdict(cfg)
 
 
 def cell_overrides(cell: Cell, prof: dict, seed: int) -> dict:

@@ -104,9 +104,26 @@ class MINDConfig(TrainingConfig):
     # windows repeat the last state there, so without it IIP learns to hold still near the
     # end). false: every token counts, as the trainer did before this field (ours)
     iip_future_mask: bool = True
+    # --- the words of training captions (ours; both off: the recipe shipped before them).
+    # Probability that a window's caption is replaced by one of its paraphrases
+    # (harness.motion.paraphrase: the library's templates in other words; the library and its
+    # data hash stay as they are), drawn from (seed, epoch, window)
+    paraphrase: float = 0.0
+    # paraphrases per caption the draw chooses from, by index: a fixed set, all in the token
+    # cache before training starts
+    paraphrases_per_caption: int = 8
+    # probability that a window whose frame lies in the later segment of a composition clip
+    # (the wave of walk_then_wave, the walk of turn_then_walk, the jumps of squat_then_jump)
+    # takes a caption of that segment's behaviour, its HIP target then that segment alone: windows
+    # in which the caption has just changed, as in ``harness generate --text A --text B --at S``
+    # (harness.motion.segments; docs/mind.md). Needs the motion library the data was collected from
+    switch_captions: float = 0.0
 
     method = "mind"
-    positive = "width depth heads latent_dim history future chunk hip_frames train_steps sample_steps vae_batch text_layers"
+    positive = (
+        "width depth heads latent_dim history future chunk hip_frames train_steps sample_steps vae_batch "
+        "text_layers paraphrases_per_caption"
+    )
 
     def check(self, need: Need) -> None:
         need(self.width % self.heads == 0, f"width {self.width} is not divisible by heads {self.heads}")
@@ -145,14 +162,31 @@ class MINDConfig(TrainingConfig):
         need(0.0 <= self.text_mask_prob < 1.0, f"text_mask_prob {self.text_mask_prob} not in [0, 1)")
         need(self.vae_iters >= 0, "vae_iters must be >= 0")
         need(self.history_noise >= 0, f"history_noise {self.history_noise} must be >= 0")
+        for name in ("paraphrase", "switch_captions"):
+            value = getattr(self, name)
+            need(0.0 <= value <= 1.0, f"{name} {value}: a probability in [0, 1]")
         need(self.temperature >= 0, f"temperature {self.temperature} must be >= 0")
         need(
             self.action_guidance is None or self.action_guidance >= 0,
             f"action_guidance {self.action_guidance} must be >= 0 (or unset: the same as guidance)",
         )
 
+    def to_dict(self) -> dict:
+        """The fields, less those added after the shipped checkpoint that are at their defaults:
+        a config that leaves them off keeps the key (training resume points, the pipeline's
+        stages) it had before they existed."""
+        out = super().to_dict()
+        for name, default in _LATER_DEFAULTS.items():
+            if out[name] == default:
+                del out[name]
+        return out
+
     @property
     def intent_tokens(self) -> tuple[int, int, int]:
         """(HIP, IIP target, IIP history) token counts."""
         d = self.downsample if self.use_vae else 1
         return self.hip_frames // d, self.future // d, self.history // d
+
+
+#: fields added after the shipped checkpoint's config, at the values that train what it trained
+_LATER_DEFAULTS = {"paraphrase": 0.0, "paraphrases_per_caption": 8, "switch_captions": 0.0}

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from harness.data.episodes import PhysDataset
-from harness.data.windows import WindowDataset, WindowSpec, whole_sequences
+from harness.data.windows import CaptionDraw, WindowDataset, WindowSpec, whole_sequences
 from harness.device import autocast, here
 from harness.text import load_backbone
 from methods.common.checkpoint import FINAL, KIND, LAST
@@ -34,20 +34,55 @@ __all__ = ["FINAL", "KIND", "LAST", "METHOD", "Trainer", "train"]
 DELTA_FIT_WINDOWS = 16384
 
 
+def collected_segments(data: PhysDataset) -> dict:
+    """The later segments of the composition clips of the motion library ``data`` was collected
+    from (its manifest's ``motion_library``, checked against its ``motion_data_hash``)."""
+    from harness.motion.segments import library_segments
+    from harness.motion.store import read_manifest
+
+    where = f"{data.root}/manifest.json"
+    motions = data.manifest.get("motion_library")
+    if not motions:
+        raise ValueError(f"{where}: switch_captions > 0 needs the motion library the data was collected from "
+                         "(field motion_library), and there is none")  # fmt: skip
+    try:
+        got = read_manifest(motions).get("data_hash")
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{where}: its motion_library {motions} cannot be read ({err})") from None
+    if got != data.manifest.get("motion_data_hash"):
+        raise ValueError(f"{where}: motion_library {motions} holds data {got}, the data was collected from "
+                         f"{data.manifest.get('motion_data_hash')} (field motion_data_hash)")  # fmt: skip
+    return library_segments(motions)
+
+
 class Batches:
     """Random training windows of the train split as tensors."""
 
     def __init__(self, data: PhysDataset, cfg: MINDConfig, cache: TokenCache):
         clean_only = not cfg.include_noisy
         spec = WindowSpec(history=cfg.history, future=cfg.future, action_chunk=cfg.chunk)
-        self.windows = WindowDataset(data, "train", spec, clean_only=clean_only, seed=cfg.seed)
+        draw = CaptionDraw(cfg.paraphrase, cfg.paraphrases_per_caption, cfg.switch_captions)
+        segments = collected_segments(data) if cfg.switch_captions > 0 else None
+        self.windows = WindowDataset(data, "train", spec, clean_only=clean_only, seed=cfg.seed, captions=draw,
+                                     segments=segments)  # fmt: skip
         if len(self.windows) == 0:
             raise ValueError(f"{data.root}: no successful train episodes to learn from")
         seqs = whole_sequences(data, "train", n_frames=cfg.hip_frames, clean_only=clean_only)
-        self.whole_index = {s["episode"]: i for i, s in enumerate(seqs)}
+        self.whole_index: dict = {s["episode"]: i for i, s in enumerate(seqs)}
         self.whole = torch.from_numpy(np.stack([s["states"] for s in seqs]))
+        # HIP's targets: the whole episodes (the VAE's sequences), then, for a window captioned
+        # by its segment, that segment alone, keyed (episode, segment)
+        self.hip_whole = self.whole
+        if cfg.switch_captions > 0:
+            parts = self.windows.segment_sequences(cfg.hip_frames)
+            keys = sorted(parts)
+            self.whole_index.update({key: len(seqs) + j for j, key in enumerate(keys)})
+            if keys:
+                self.hip_whole = torch.cat([self.whole, torch.from_numpy(np.stack([parts[k] for k in keys]))])
         self.cache = cache
         cache.add(sorted({c for s in seqs for c in s["captions"]}))
+        if not draw.off:  # every caption the draw can give, once, so none is encoded mid-training
+            cache.add(self.windows.texts())
         self.norm = self.windows.normalizer
         self.delta = None
         if cfg.action_space == "delta":
@@ -62,6 +97,10 @@ class Batches:
             order = np.argsort(fam, kind="stable")
             _, first, count = np.unique(fam[order], return_index=True, return_counts=True)
             self.by_family = (order, first, count)
+
+    def _whole_row(self, item: dict) -> int:
+        s = item.get("segment", 0)
+        return self.whole_index[item["episode"] if s == 0 else (item["episode"], s)]
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` window indices as ``cfg.sampling`` says (MINDConfig)."""
@@ -85,7 +124,7 @@ class Batches:
             k: torch.stack([it[k] for it in items])
             for k in ("history", "future", "future_mask", "actions", "action_mask")
         }
-        out["whole"] = self.whole[[self.whole_index[it["episode"]] for it in items]]
+        out["whole"] = self.hip_whole[[self._whole_row(it) for it in items]]
         out["frame"] = torch.tensor([it["t"] for it in items], dtype=torch.long)
         if self.codec.space != "absolute":
             acts, now = self._raw([it["actions"] for it in items], [it["history"][-1] for it in items])
