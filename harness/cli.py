@@ -55,7 +55,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The whole parser; ``argv`` (the command line to parse) picks the method whose own
     sampling options ``harness run`` lists."""
     from evaluators import commands as evaluator_commands
-    from harness import generate, method_commands, snap
+    from harness import generate, method_commands, snap, tracker_commands
     from harness.expert import commands as expert_commands
     from harness.motion import commands as motion_commands
     from harness.pipeline import reproduce, sweep, tables, tune
@@ -81,6 +81,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     tables.add_parser(sub)
     tune.add_parser(sub)
     render.add_parser(sub)
+    tracker_commands.add_parsers(sub)
     return parser
 
 

@@ -22,7 +22,9 @@ class CLoSD(MethodPlugin):
         SamplingOption("guidance", float, "the planner's classifier-free guidance scale (default: the config's, 5)",
                        "W", 0.0, open=True),
         SamplingOption("tracker", str, "the tracking expert's one gain set, as JSON fields over its defaults, "
-                       "e.g. '{\"mu\": 0.7}' (default: the config's expert_config)", "JSON"),
+                       "e.g. '{\"mu\": 0.7}' (default: the config's expert_config); with an \"expert\" field, "
+                       "another harness.experts plugin and its config, e.g. '{\"expert\": \"learned_tracker\", "
+                       "\"checkpoint\": \"runs/tracker/cpu\"}' (docs/tracker.md)", "JSON"),
     )  # fmt: skip
 
     @classmethod
@@ -31,15 +33,18 @@ class CLoSD(MethodPlugin):
         from methods.closd.model import Planner
         from methods.closd.policy import ClosdPolicy
 
-        if tracker is not None:  # a gain set chosen at rollout (on val), the planner unchanged
-            cfg = replace(cfg, expert_config=_gain_set(tracker, cfg.expert))
+        if tracker is not None:  # a gain set (or another tracker) chosen at rollout, the planner unchanged
+            expert, gains = _gain_set(tracker, cfg.expert)
+            cfg = replace(cfg, expert=expert, expert_config=gains)
         planner = Planner(cfg, ckpt["text_width"])
         planner.load_state_dict(ckpt["ema"])
         return ClosdPolicy(cfg, planner, ckpt["frame_mean"], ckpt["frame_std"], load_backbone(cfg.text_encoder),
                            cls.loop, guidance)  # fmt: skip
 
 
-def _gain_set(text: str, expert: str) -> dict:
+def _gain_set(text: str, expert: str) -> tuple[str, dict]:
+    """(expert, its config) from ``--tracker``'s JSON: the config's expert with these fields, or,
+    with an ``"expert"`` field, that expert (e.g. ``learned_tracker``) with the others."""
     from harness.config import json_object
     from harness.expert.base import load_expert
     from harness.sim.model import build_model
@@ -47,11 +52,14 @@ def _gain_set(text: str, expert: str) -> dict:
     gains = json_object(
         text, "--tracker", "a JSON object of the expert's config fields, e.g. '{\"mu\": 0.7}'"
     )
+    expert = gains.pop("expert", expert)
+    if not isinstance(expert, str):
+        raise ValueError(f"--tracker {text!r}: field expert must name a harness.experts plugin")
     try:
         load_expert(expert, build_model(), gains)  # unknown fields and bad values fail here, by name
     except (TypeError, ValueError) as err:
         raise ValueError(f"--tracker {text!r}: {err}") from None
-    return gains
+    return expert, gains
 
 
 class PlanTrack(CLoSD):

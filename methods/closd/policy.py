@@ -56,8 +56,14 @@ class ClosdPolicy:
 
     @property
     def options(self) -> dict:
+        # the config's own expert is recorded by its gains alone, as before another could be chosen
+        tracker = (
+            self.expert_config
+            if self.expert_name == ClosdConfig.expert
+            else {"expert": self.expert_name, **self.expert_config}
+        )
         return {"loop": self.loop, "guidance": self.guidance,
-                "tracker": json.dumps(self.expert_config, sort_keys=True)}  # fmt: skip
+                "tracker": json.dumps(tracker, sort_keys=True)}  # fmt: skip
 
     def begin(self, texts: list[str], initial_states: np.ndarray, seed: int) -> None:
         self._b = len(texts)
