@@ -2,7 +2,7 @@
 expert's own on the library's clips, on val, in physics, from the neutral pose.
 
 ``python -m studies.plan_tracking --ckpt PATH --motions DIR [--guidance 1 5] [--per-family 4]
-[--seed 0] --out FILE.json``
+[--tracker JSON] [--no-expert] [--seed 0] --out FILE.json``
 
 The episodes are the first ``per_family`` val clips of every family of the motion library, by
 clip id (the caption each rollout answers is its clip's first caption, its length the clip's
@@ -11,7 +11,9 @@ expert tracking each clip itself (``methods.expert``: one attempt, default gains
 and, at each guidance weight, the CLoSD planner's plans tracked by the same expert open loop
 (plan-then-track) and closed loop (CLoSD). A plan that passes ``studies.plan_quality`` (guidance
 1: 0.04 m in its first two frames) and still falls where the clip does not is the tracker's
-limit, not the planner's.
+limit, not the planner's. ``--tracker`` is the CLoSD rows' own option (a gain set, or another
+``harness.experts`` plugin such as ``{"expert": "learned_tracker", "checkpoint": DIR}``); the
+learned tracker's row on the clips themselves is ``harness track`` on the same episodes.
 """
 
 from __future__ import annotations
@@ -50,7 +52,16 @@ def falls(rolls) -> dict:
             "by_family": {f: {"falls": a, "rollouts": b} for f, (a, b) in sorted(fam.items())}}  # fmt: skip
 
 
-def run(ckpt: str, motions: str, guidances: list[float], per_family: int, seed: int, out: str | None) -> dict:
+def run(
+    ckpt: str,
+    motions: str,
+    guidances: list[float],
+    per_family: int,
+    seed: int,
+    out: str | None,
+    tracker: str | None = None,
+    expert_row: bool = True,
+) -> dict:
     import torch
 
     from harness.io import write_json_atomic
@@ -62,17 +73,22 @@ def run(ckpt: str, motions: str, guidances: list[float], per_family: int, seed: 
     items = val_items(motions, per_family)
     rows = {}
     t0 = time.perf_counter()
-    expert = resolve_policy("expert", sampling={"motions": motions}).policy
-    rows["expert on the clips"] = falls(rollout(expert, [items], batch=len(items), seed=seed, progress=False))
+    if expert_row:
+        expert = resolve_policy("expert", sampling={"motions": motions}).policy
+        rows["expert on the clips"] = falls(
+            rollout(expert, [items], batch=len(items), seed=seed, progress=False)
+        )
+    extra = {} if tracker is None else {"tracker": tracker}
     for g in guidances:
         for name in ("plan_track", "closd"):
-            policy = resolve_policy(name, ckpt, {"guidance": float(g)}).policy
+            policy = resolve_policy(name, ckpt, {"guidance": float(g), **extra}).policy
             rolls = rollout(policy, [items], batch=len(items), seed=seed, progress=False)
             rows[f"{name} at guidance {g:g}"] = falls(rolls)
     summary = {"split": "val", "per_family": per_family, "episodes": len(items), "seed": seed,
-               "checkpoint": ckpt, "motions": motions, "rows": rows, "seconds": time.perf_counter() - t0,
+               "checkpoint": ckpt, "motions": motions, "tracker": tracker, "rows": rows,
+               "seconds": time.perf_counter() - t0,
                "provenance": provenance({"ckpt": ckpt, "motions": motions, "guidance": guidances,
-                                         "per_family": per_family}, None, seed)}  # fmt: skip
+                                         "per_family": per_family, "tracker": tracker}, None, seed)}  # fmt: skip
     if out:
         summary["provenance"]["command"] = " ".join(["python -m studies.plan_tracking", *sys.argv[1:]])
         write_json_atomic(out, summary)
@@ -87,10 +103,25 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--guidance", type=float, nargs="+", default=[1.0, 5.0], help="planner guidance weights")
     p.add_argument("--per-family", type=int, default=4, help="val clips per family (default 4)")
+    p.add_argument(
+        "--tracker",
+        metavar="JSON",
+        help="the planner rows' tracker (their --tracker option; default: the config's expert)",
+    )
+    p.add_argument("--no-expert", action="store_true", help="leave out the expert-on-the-clips row")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     p.add_argument("--out", metavar="FILE.json", help="write the figures here")
     args = p.parse_args(argv)
-    s = run(args.ckpt, args.motions, args.guidance, args.per_family, args.seed, args.out)
+    s = run(
+        args.ckpt,
+        args.motions,
+        args.guidance,
+        args.per_family,
+        args.seed,
+        args.out,
+        args.tracker,
+        not args.no_expert,
+    )
     for name, r in s["rows"].items():
         print(f"{name:32s} falls {r['falls']:4d} / {r['rollouts']}  ({100 * r['fall_rate']:.1f} %, "
               f"95 % CI {100 * r['ci95'][0]:.1f}-{100 * r['ci95'][1]:.1f})")  # fmt: skip
