@@ -32,7 +32,8 @@ from pathlib import Path
 from harness.cli_args import positive_int
 from harness.io import sha256_file, write_json_atomic, write_text_atomic
 
-TUNING_DIR = Path(__file__).resolve().parents[2] / "configs" / "tuning"
+REPO = Path(__file__).resolve().parents[2]
+TUNING_DIR = REPO / "configs" / "tuning"
 RULES = ("dominates_default",)
 
 
@@ -71,6 +72,15 @@ def tuning_path(path: str | Path) -> Path:
     return (
         named if not path.exists() and not path.suffix and len(path.parts) == 1 and named.is_file() else path
     )
+
+
+def shown(path: Path) -> str:
+    """``path`` as results record it: relative to the repository when inside it (a clone's
+    results name the same file as any other clone's)."""
+    try:
+        return path.resolve().relative_to(REPO).as_posix()
+    except ValueError:
+        return path.as_posix()
 
 
 def read_tuning(path: str | Path) -> Tuning:
@@ -243,14 +253,14 @@ def _done(p: Point) -> bool:
 def _table(name: str, t: Tuning, pts: list[Point], figs: list[dict], default: int, chosen: int,
            why: list[str]) -> str:  # fmt: skip
     lines = [f"# {name}: its open inference settings on val", "",
-             f"Rule `{t.rule}` of `{t.path.as_posix()}` (written before these numbers): a point replaces the "
+             f"Rule `{t.rule}` of `{shown(t.path)}` (written before these numbers): a point replaces the "
              "faithful default only if it is at least as good on top-3 and on falls and better on one, each "
              "beyond the two points' 95 % half-widths together.", "",
              "| " + " | ".join(pts[0].options) + " | top-3 | falls | rollouts | |",
              "|" + "---|" * (len(pts[0].options) + 4)]  # fmt: skip
     for i, (p, f) in enumerate(zip(pts, figs, strict=True)):
-        mark = "**chosen**" if i == chosen else ""
-        mark += (" (default) " if i == default else "") + why[i]
+        marks = (["**chosen**"] if i == chosen else []) + (["(default)"] if i == default else []) + [why[i]]
+        mark = "; ".join(m for m in marks if m)
         lines.append("| " + " | ".join(str(v) for v in p.options.values())
                      + f" | {f['top3']:.3f} ± {f['top3_ci']:.3f} | {100 * f['fall_rate']:.1f} % ± "
                      f"{100 * f['fall_ci']:.1f} | {f['rollouts']} | {mark.strip()} |")  # fmt: skip
@@ -291,13 +301,13 @@ def run_tune(path: str | Path, data: str = "runs/physgt", evaluator: str = "runs
         figs = [figures(s) for s in summaries]
         default = g.default_index()
         chosen, why = choose(figs, default)
-        doc = {"method": name, "tuning_file": t.path.as_posix(), "tuning_file_sha256": sha256_file(t.path)[:16],
+        doc = {"method": name, "tuning_file": shown(t.path), "tuning_file_sha256": sha256_file(t.path)[:16],
                "rule": t.rule, "default": pts[default].options, "chosen": pts[chosen].options,
                "checkpoint": summaries[0].get("checkpoint"),
                "points": [{"options": p.options, **f, "why": w, "summary": str(p.out / "summary.json"),
                            "code_version": s["provenance"]["code_version"]}
                           for p, f, w, s in zip(pts, figs, why, summaries, strict=True)],
-               "provenance": provenance({"file": t.path.as_posix(), "data": data, "evaluator": evaluator,
+               "provenance": provenance({"file": shown(t.path), "data": data, "evaluator": evaluator,
                                          "run": list(t.run)}, summaries[0]["provenance"].get("data_hash"), t.seed)}  # fmt: skip
         write_json_atomic(res / f"{name}.json", doc)
         write_text_atomic(res / f"{name}.md", _table(name, t, pts, figs, default, chosen, why))
