@@ -54,6 +54,6 @@ class TrackerNet:
 
     def act(self, state: np.ndarray, qpos: np.ndarray, ref: RefFrames) -> np.ndarray:
         """(N, 358) states, (N, 76) qpos, their reference frames -> (N, 69) PD targets (rad)."""
-        with torch.no_grad():
+        with torch.inference_mode():
             y = self.mlp(self.inputs(state, qpos, ref)).double().numpy()
         return np.clip(self.base(ref) + self.targets.inverse(y), -np.pi, np.pi)
