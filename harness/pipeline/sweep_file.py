@@ -38,16 +38,21 @@ class Sweep:
         return self.profiles[name]
 
 
-def sweep_path(path: str | Path) -> Path:
-    """``path`` itself, or for a bare name (``comparison``) the project's sweep file of that name."""
+def project_file(path: str | Path, directory: Path) -> Path:
+    """``path`` itself, or for a bare name (``comparison``) the project's file ``directory/<name>.toml``."""
     path = Path(path)
-    named = SWEEPS_DIR / f"{path}.toml"
+    named = directory / f"{path}.toml"
     if path.exists() or path.suffix or len(path.parts) != 1 or not named.is_file():
         return path
     try:  # as the project names it, when run from its checkout (summaries record the path)
         return named.relative_to(Path.cwd().resolve())
     except ValueError:
         return named
+
+
+def sweep_path(path: str | Path) -> Path:
+    """``path`` itself, or for a bare name (``comparison``) the project's sweep file of that name."""
+    return project_file(path, SWEEPS_DIR)
 
 
 def read_sweep(path: str | Path) -> Sweep:

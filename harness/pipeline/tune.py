@@ -32,8 +32,7 @@ from pathlib import Path
 from harness.cli_args import positive_int
 from harness.io import sha256_file, write_json_atomic, write_text_atomic
 
-REPO = Path(__file__).resolve().parents[2]
-TUNING_DIR = REPO / "configs" / "tuning"
+TUNING_DIR = Path(__file__).resolve().parents[2] / "configs" / "tuning"
 RULES = ("dominates_default",)
 
 
@@ -66,21 +65,11 @@ class Tuning:
 
 
 def tuning_path(path: str | Path) -> Path:
-    """``path``, or for a bare name (``val``) configs/tuning/<name>.toml."""
-    path = Path(path)
-    named = TUNING_DIR / f"{path}.toml"
-    return (
-        named if not path.exists() and not path.suffix and len(path.parts) == 1 and named.is_file() else path
-    )
+    """``path``, or for a bare name (``val``) configs/tuning/<name>.toml (relative to the
+    checkout when run from it, as sweep files are: results record the path)."""
+    from harness.pipeline.sweep_file import project_file
 
-
-def shown(path: Path) -> str:
-    """``path`` as results record it: relative to the repository when inside it (a clone's
-    results name the same file as any other clone's)."""
-    try:
-        return path.resolve().relative_to(REPO).as_posix()
-    except ValueError:
-        return path.as_posix()
+    return project_file(path, TUNING_DIR)
 
 
 def read_tuning(path: str | Path) -> Tuning:
@@ -253,7 +242,7 @@ def _done(p: Point) -> bool:
 def _table(name: str, t: Tuning, pts: list[Point], figs: list[dict], default: int, chosen: int,
            why: list[str]) -> str:  # fmt: skip
     lines = [f"# {name}: its open inference settings on val", "",
-             f"Rule `{t.rule}` of `{shown(t.path)}` (written before these numbers): a point replaces the "
+             f"Rule `{t.rule}` of `{t.path.as_posix()}` (written before these numbers): a point replaces the "
              "faithful default only if it is at least as good on top-3 and on falls and better on one, each "
              "beyond the two points' 95 % half-widths together.", "",
              "| " + " | ".join(pts[0].options) + " | top-3 | falls | rollouts | |",
@@ -301,13 +290,13 @@ def run_tune(path: str | Path, data: str = "runs/physgt", evaluator: str = "runs
         figs = [figures(s) for s in summaries]
         default = g.default_index()
         chosen, why = choose(figs, default)
-        doc = {"method": name, "tuning_file": shown(t.path), "tuning_file_sha256": sha256_file(t.path)[:16],
+        doc = {"method": name, "tuning_file": t.path.as_posix(), "tuning_file_sha256": sha256_file(t.path)[:16],
                "rule": t.rule, "default": pts[default].options, "chosen": pts[chosen].options,
                "checkpoint": summaries[0].get("checkpoint"),
                "points": [{"options": p.options, **f, "why": w, "summary": str(p.out / "summary.json"),
                            "code_version": s["provenance"]["code_version"]}
                           for p, f, w, s in zip(pts, figs, why, summaries, strict=True)],
-               "provenance": provenance({"file": shown(t.path), "data": data, "evaluator": evaluator,
+               "provenance": provenance({"file": t.path.as_posix(), "data": data, "evaluator": evaluator,
                                          "run": list(t.run)}, summaries[0]["provenance"].get("data_hash"), t.seed)}  # fmt: skip
         write_json_atomic(res / f"{name}.json", doc)
         write_text_atomic(res / f"{name}.md", _table(name, t, pts, figs, default, chosen, why))
