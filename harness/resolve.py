@@ -38,13 +38,19 @@ def config_dir(method: str) -> Path:
 
 def config_path(method: str, config: str) -> Path:
     """``cpu`` / ``paper`` (or any name) -> <config_dir>/<name>.toml; else a file path."""
+    return named_config(method, config_dir(method), config)
+
+
+def named_config(owner: str, folder: Path, config: str) -> Path:
+    """``config``: a name -> ``folder/<name>.toml`` (an error naming ``owner`` and the known
+    names when there is none), or a file path as given."""
     if config.endswith(".toml") or "/" in config:
         return Path(config)
-    path = config_dir(method) / f"{config}.toml"
+    path = Path(folder) / f"{config}.toml"
     if not path.is_file():
         known = sorted(p.stem for p in path.parent.glob("*.toml"))
         raise ValueError(
-            f"no config {config!r} for {method}: {path} does not exist; known: {', '.join(known) or 'none'}"
+            f"no config {config!r} for {owner}: {path} does not exist; known: {', '.join(known) or 'none'}"
         )
     return path
 

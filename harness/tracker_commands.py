@@ -183,19 +183,12 @@ def run_train_tracker(data: str, expert: str = DEFAULT_EXPERT, config: str = "cp
     from harness.data.episodes import load_dataset
     from harness.expert.base import expert_class
     from harness.provenance import provenance
+    from harness.resolve import named_config
 
     cls = expert_class(expert)
     if not hasattr(cls, "trainer"):
         raise ValueError(f"expert {expert!r} is not trained (it declares no trainer)")
-    if config.endswith(".toml") or "/" in config:
-        path = Path(config)
-    else:
-        path = Path(cls.config_dir) / f"{config}.toml"
-        if not path.is_file():
-            known = sorted(p.stem for p in Path(cls.config_dir).glob("*.toml"))
-            raise ValueError(
-                f"no config {config!r} for {expert}: {path} does not exist; known: {', '.join(known)}"
-            )
+    path = named_config(expert, Path(cls.config_dir), config)
     overrides = dict(sets or {})
     if seed is not None:
         overrides["seed"] = seed
