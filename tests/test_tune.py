@@ -94,6 +94,15 @@ def test_a_tiny_tuning_runs_its_points_on_val_resumes_and_writes_the_val_table(t
     capsys.readouterr()
     assert main(["tune", *args, "--dry-run"]) == 0  # both points are cached now
     assert [p["done"] for p in json.loads(capsys.readouterr().out)["mind"]["points"]] == [True, True]
+    # another checkpoint named on the command line: its own points, not the cached ones
+    other = tmp_path / "mind_other.pt"
+    other.write_bytes(ckpt.read_bytes() + b"\0")
+    assert main(["tune", *args, "--dry-run", "--ckpt", f"mind={other}"]) == 0
+    points = json.loads(capsys.readouterr().out)["mind"]["points"]
+    assert [p["done"] for p in points] == [False, False] and f"--ckpt {other}" in points[0]["command"]
+    with pytest.raises(SystemExit):  # not a method of the file
+        main(["tune", *args, "--dry-run", "--ckpt", "uniphys=x.pt"])
+    assert "no [methods.uniphys]" in capsys.readouterr().err
 
 
 def test_a_val_sweeps_choice_table_judges_every_cell_against_the_first_by_the_same_rule(tmp_path):

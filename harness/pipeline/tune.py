@@ -189,15 +189,16 @@ def _flags(options: dict) -> list[str]:
     return [a for k, v in options.items() for a in ("--" + k.replace("_", "-"), str(v))]
 
 
-def plan(
-    t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | None = None
-) -> dict[str, list[Point]]:
-    """Every method's points, keyed by content."""
+def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | None = None,
+         ckpts: dict[str, str] | None = None) -> dict[str, list[Point]]:  # fmt: skip
+    """Every method's points, keyed by content. ``ckpts``: method -> checkpoint, in place of
+    the file's ``ckpt`` or the method's default (a checkpoint trained since the file was written)."""
     from harness.data.episodes import load_dataset
     from harness.methods import needs_checkpoint
     from harness.resolve import default_checkpoint
 
-    missing = sorted(set(only or []) - set(t.methods))
+    ckpts = dict(ckpts or {})
+    missing = sorted((set(only or []) | set(ckpts)) - set(t.methods))
     if missing:
         raise ValueError(f"{t.path}: no [methods.{missing[0]}]; it has {', '.join(t.methods)}")
     if not (data / "manifest.json").is_file():
@@ -211,9 +212,11 @@ def plan(
     for name, g in t.methods.items():
         if only and name not in only:
             continue
-        ckpt = Path(g.ckpt) if g.ckpt else (default_checkpoint(name) if needs_checkpoint(name) else None)
+        given = ckpts.get(name) or g.ckpt
+        ckpt = Path(given) if given else (default_checkpoint(name) if needs_checkpoint(name) else None)
         if needs_checkpoint(name) and (ckpt is None or not ckpt.exists()):
-            raise ValueError(f"{t.path}: [methods.{name}]: no checkpoint (train one, or name it as ckpt)")
+            where = f"--ckpt {name}={ckpt}" if name in ckpts else f"{t.path}: [methods.{name}]"
+            raise ValueError(f"{where}: no checkpoint (train one, or name it as ckpt)")
         ck_hash = sha256_file(ckpt)[:16] if ckpt else None
         pts = []
         for opts in g.points():
@@ -260,13 +263,14 @@ def _table(name: str, t: Tuning, pts: list[Point], figs: list[dict], default: in
 
 def run_tune(path: str | Path, data: str = "runs/physgt", evaluator: str = "runs/evaluator",
              cache: str = "runs/tune", results: str = "results/tuning", only: list[str] | None = None,
-             jobs: int = 1, dry_run: bool = False, progress: bool = True) -> dict:  # fmt: skip
+             jobs: int = 1, dry_run: bool = False, progress: bool = True,
+             ckpts: dict[str, str] | None = None) -> dict:  # fmt: skip
     """Plan, run what is not done, choose; returns {method: {"chosen", "points"}} (dry run: the plan)."""
     from harness.pipeline.sweep import LocalExecutor
     from harness.provenance import provenance
 
     t = read_tuning(path)
-    planned = plan(t, Path(data), Path(evaluator), Path(cache), only)
+    planned = plan(t, Path(data), Path(evaluator), Path(cache), only, ckpts)
     todo = [p for pts in planned.values() for p in pts if not _done(p)]
     if dry_run:
         return {name: {"points": [{"options": p.options, "out": str(p.out), "done": _done(p),
@@ -306,8 +310,14 @@ def run_tune(path: str | Path, data: str = "runs/physgt", evaluator: str = "runs
 
 def _main(args: argparse.Namespace) -> int:
     only = args.only.split(",") if args.only else None
+    ckpts = {}
+    for given in args.ckpt:
+        name, sep, path = given.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"--ckpt {given!r}: expected METHOD=PATH (e.g. closd=runs/closd/cpu/model.pt)")
+        ckpts[name] = path
     r = run_tune(args.file, args.data, args.evaluator, args.cache, args.results, only, args.jobs, args.dry_run,
-                 not args.quiet)  # fmt: skip
+                 not args.quiet, ckpts)  # fmt: skip
     print(json.dumps(r, indent=2))
     return 0
 
@@ -324,6 +334,8 @@ def add_parser(sub) -> None:
     p.add_argument("file", metavar="FILE", nargs="?", default="val",
                    help="tuning file, or the name of one of configs/tuning/*.toml (default val)")  # fmt: skip
     p.add_argument("--only", metavar="M1,M2", help="only these methods")
+    p.add_argument("--ckpt", action="append", default=[], metavar="METHOD=PATH",
+                   help="this checkpoint for METHOD instead of the file's or the default (repeatable)")  # fmt: skip
     p.add_argument(
         "--jobs", type=positive_int, default=1, help="points at once, one torch thread each (default 1)"
     )
