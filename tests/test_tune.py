@@ -38,6 +38,22 @@ def test_the_shipped_tuning_file_reads_and_every_default_is_a_grid_point():
     assert len(t.methods["uniphys"].points()) == 6
 
 
+def test_a_variant_row_runs_its_method_and_must_name_its_checkpoint(tmp_path):
+    from pathlib import Path
+
+    from harness.pipeline.tune import plan
+
+    path = tmp_path / "variants.toml"
+    path.write_text('[rule]\nkind = "dominates_default"\n[methods.uniphys_raw]\nmethod = "uniphys"\n'
+                    'default = {guidance = 2.5}\ngrid = {guidance = [1.0, 2.5]}\n')  # fmt: skip
+    t = read_tuning(path)
+    g = t.methods["uniphys_raw"]
+    assert g.method == "uniphys" and g.variant and len(g.points()) == 2
+    with pytest.raises(ValueError, match="a variant row of uniphys needs its checkpoint"):
+        plan(t, Path("x"), Path("y"), tmp_path / "cache")  # before it looks for the data
+    assert not read_tuning("val").methods["mind"].variant
+
+
 @pytest.mark.parametrize(
     "body, message",
     [
@@ -46,6 +62,10 @@ def test_the_shipped_tuning_file_reads_and_every_default_is_a_grid_point():
         ("[methods.mind]\ndefault = {guidance = 3.5}\ngrid = {guidance = [1.0, 2.0]}", "not a point"),
         ("[methods.mind]\ndefault = {guidance = 1.0}\ngrid = {guidance = [1.0, -2.0]}", "guidance"),
         ("[methods.mind]\ngrid = {guidance = [1.0]}", "default must give"),
+        (
+            '[methods.mind_x]\nmethod = "nomethod"\ndefault = {guidance = 1.0}\ngrid = {guidance = [1.0]}',
+            "method = 'nomethod': unknown method",
+        ),
     ],
 )
 def test_a_bad_tuning_file_is_refused_naming_the_table(tmp_path, body, message):

@@ -38,10 +38,15 @@ RULES = ("dominates_default",)
 
 @dataclass(frozen=True)
 class MethodGrid:
-    method: str
+    method: str  # the registered method the row runs
     default: dict
     grid: dict  # option -> values, in the file's order
     ckpt: str | None = None  # None: the method's default checkpoint (runs/ first, else shipped)
+    row: str = ""  # the table's name: the method's, or a variant row's (``method = "..."`` in it)
+
+    @property
+    def variant(self) -> bool:
+        return bool(self.row) and self.row != self.method
 
     def points(self) -> list[dict]:
         """Every combination of the grid's values (the last option varying fastest)."""
@@ -89,10 +94,12 @@ def read_tuning(path: str | Path) -> Tuning:
         raise ValueError(f"{path}: [rule] kind = {rule!r}; known: {', '.join(RULES)}")
     known = available_methods()
     methods = {}
-    for name, entry in (doc.get("methods") or {}).items():
-        where = f"{path}: [methods.{name}]"
+    for row, entry in (doc.get("methods") or {}).items():
+        where = f"{path}: [methods.{row}]"
+        name = entry.get("method", row)  # a variant row names the method it runs
         if name not in known:
-            raise ValueError(f"{where}: unknown method; known: {', '.join(sorted(known))}")
+            what = "unknown method" if name == row else f"method = {name!r}: unknown method"
+            raise ValueError(f"{where}: {what}; known: {', '.join(sorted(known))}")
         grid, default = entry.get("grid"), entry.get("default")
         if (
             not isinstance(grid, dict)
@@ -110,7 +117,7 @@ def read_tuning(path: str | Path) -> Tuning:
                 )
             if not declared[opt].open:
                 raise ValueError(f"{where}: {name} does not declare {opt!r} open (its paper fixes it)")
-        g = MethodGrid(name, dict(default), {k: list(v) for k, v in grid.items()}, entry.get("ckpt"))
+        g = MethodGrid(name, dict(default), {k: list(v) for k, v in grid.items()}, entry.get("ckpt"), row)
         for point in g.points():
             try:
                 check_sampling(load_method(name), point)
@@ -118,7 +125,7 @@ def read_tuning(path: str | Path) -> Tuning:
                 raise ValueError(f"{where}: {err}") from None
         if {**g.points()[0], **g.default} not in g.points():
             raise ValueError(f"{where}: the default {default} is not a point of the grid")
-        methods[name] = g
+        methods[row] = g
     if not methods:
         raise ValueError(f"{path}: no [methods.NAME] tables")
     return Tuning(path, str(doc.get("name", path.stem)), rule, tuple(str(a) for a in doc.get("run", [])),
@@ -201,6 +208,15 @@ def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | 
     missing = sorted((set(only or []) | set(ckpts)) - set(t.methods))
     if missing:
         raise ValueError(f"{t.path}: no [methods.{missing[0]}]; it has {', '.join(t.methods)}")
+    for name, g in t.methods.items():  # a variant row's checkpoint is not its method's default
+        if (
+            (not only or name in only)
+            and g.variant
+            and not (ckpts.get(name) or g.ckpt)
+            and needs_checkpoint(g.method)
+        ):
+            raise ValueError(f"{t.path}: [methods.{name}]: a variant row of {g.method} needs its checkpoint "
+                             f"(ckpt = PATH in the file, or --ckpt {name}=PATH)")  # fmt: skip
     if not (data / "manifest.json").is_file():
         raise ValueError(f"--data {data}: no Phys-GT dataset there (made by `harness collect`, or "
                          f"`harness reproduce --out runs --until physgt`)")  # fmt: skip
@@ -213,18 +229,19 @@ def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | 
         if only and name not in only:
             continue
         given = ckpts.get(name) or g.ckpt
-        ckpt = Path(given) if given else (default_checkpoint(name) if needs_checkpoint(name) else None)
-        if needs_checkpoint(name) and (ckpt is None or not ckpt.exists()):
+        method = g.method
+        ckpt = Path(given) if given else (default_checkpoint(method) if needs_checkpoint(method) else None)
+        if needs_checkpoint(method) and (ckpt is None or not ckpt.exists()):
             where = f"--ckpt {name}={ckpt}" if name in ckpts else f"{t.path}: [methods.{name}]"
             raise ValueError(f"{where}: no checkpoint (train one, or name it as ckpt)")
         ck_hash = sha256_file(ckpt)[:16] if ckpt else None
         pts = []
         for opts in g.points():
-            payload = {"method": name, "ckpt": ck_hash, "options": opts, "evaluator": ev_hash, "data": data_hash,
+            payload = {"method": method, "ckpt": ck_hash, "options": opts, "evaluator": ev_hash, "data": data_hash,
                        "run": list(t.run), "seed": t.seed}  # fmt: skip
             key = hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
             pout = cache / name / key
-            argv = ["run", "--method", name, *(["--ckpt", str(ckpt)] if ckpt else []), "--evaluator", str(evaluator),
+            argv = ["run", "--method", method, *(["--ckpt", str(ckpt)] if ckpt else []), "--evaluator", str(evaluator),
                     "--split", "val", "--data", str(data), "--seed", str(t.seed), "--out", str(pout),
                     *_flags(opts), *t.run]  # fmt: skip
             pts.append(Point(name, opts, key, pout, tuple(argv)))
@@ -294,7 +311,7 @@ def run_tune(path: str | Path, data: str = "runs/physgt", evaluator: str = "runs
         figs = [figures(s) for s in summaries]
         default = g.default_index()
         chosen, why = choose(figs, default)
-        doc = {"method": name, "tuning_file": t.path.as_posix(), "tuning_file_sha256": sha256_file(t.path)[:16],
+        doc = {"method": g.method, "row": name, "tuning_file": t.path.as_posix(), "tuning_file_sha256": sha256_file(t.path)[:16],
                "rule": t.rule, "default": pts[default].options, "chosen": pts[chosen].options,
                "checkpoint": summaries[0].get("checkpoint"),
                "points": [{"options": p.options, **f, "why": w, "summary": str(p.out / "summary.json"),
