@@ -204,3 +204,20 @@ def test_a_dry_run_before_the_pipeline_lists_every_job_and_what_makes_its_inputs
     with pytest.raises(ValueError, match="until evaluator"):
         run_sweep("comparison", data=str(tmp_path / "physgt"), evaluator=str(tmp_path / "ev"),
                   cache=str(tmp_path / "cache"), out=str(tmp_path / "tables"))  # fmt: skip
+
+
+def test_every_sweep_file_plans_and_the_val_choice_sweeps_share_their_first_training(tmp_path):
+    import glob
+
+    for path in sorted(glob.glob(f"{SWEEPS}/*.toml")):
+        sweep = read_sweep(path)
+        for profile in sweep.profiles:
+            assert plan(sweep, profile, tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
+    firsts = set()
+    for name in ("mind_choices", "mind_words", "mind_falls"):
+        sweep = read_sweep(name)
+        assert sweep.profile("cpu")["split"] == "val" and sweep.cells[0].sets == {}
+        jobs = plan(sweep, "cpu", tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
+        firsts.add(next(j.key for j in jobs if j.kind == "train" and j.cell.name == sweep.cells[0].name))
+        assert len({j.key for j in jobs if j.kind == "train"}) == len(sweep.cells)  # each flip trains
+    assert len(firsts) == 1
