@@ -183,6 +183,46 @@ def test_reuse_adopts_the_pipeline_stages_that_are_exactly_a_cells_jobs(ready, t
     assert capsys.readouterr().out.count(": cached") == 3
 
 
+def test_reuse_adopts_a_finished_plain_training_of_a_cells_config(ready, tmp_path, capsys):
+    """A training made by `harness train --out DIR` with a cell's resolved config (the budget
+    trainings) is adopted for that cell's training job; its run is then run as usual."""
+    jobs = plan(read_sweep("comparison"), "smoke", ready / "physgt", ready / "evaluator", tmp_path / "cache",
+                only=["pdp"])  # fmt: skip
+    argv = list(next(j for j in jobs if j.kind == "train").argv)
+    plain = tmp_path / "plain_pdp"
+    argv[argv.index("--out") + 1] = str(plain)
+    assert main([*argv, "--quiet"]) == 0
+    other = tmp_path / "plain_pdp_seed1"  # the same config but another seed: another job
+    seeded = [*argv, "--set", "seed=1", "--quiet"]
+    seeded[seeded.index("--out") + 1] = str(other)
+    assert main(seeded) == 0
+    args = ["--profile", "smoke", "--data", str(ready / "physgt"), "--evaluator", str(ready / "evaluator"),
+            "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "tables"), "--quiet", "--only", "pdp"]  # fmt: skip
+    capsys.readouterr()
+    assert (
+        main(["sweep", "comparison", *args, "--reuse", str(other), "--reuse", str(plain), "--dry-run"]) == 0
+    )
+    out = capsys.readouterr().out
+    assert f"pdp seed 0 train: adopt {plain}" in out and "pdp seed 0 run: to do" in out
+    assert main(["sweep", "comparison", *args, "--reuse", str(plain)]) == 0
+    entry = next(j for j in jobs if j.kind == "train").out
+    assert json.loads((entry / "sweep_key.json").read_text())["adopted_from"] == str(plain)
+    assert (entry / "model.pt").read_bytes() == (plain / "model.pt").read_bytes()
+    assert (
+        json.loads((tmp_path / "tables" / "smoke" / "comparison" / "pdp_seed0.json").read_text())["rollouts"]
+        > 0
+    )
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(plain, unfinished)
+    (unfinished / "last.pt").write_bytes(b"")
+    with pytest.raises(SystemExit):
+        main(["sweep", "comparison", *args, "--reuse", str(unfinished), "--dry-run"])
+    assert "an unfinished training" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["sweep", "comparison", *args, "--reuse", str(tmp_path / "nothing"), "--dry-run"])
+    assert "nor a finished `harness train --out` one" in capsys.readouterr().err
+
+
 def test_a_dry_run_before_the_pipeline_lists_every_job_and_what_makes_its_inputs(tmp_path, capsys):
     """On a fresh clone (no dataset, no evaluator) a dry run still lists the sweep's jobs and
     names each missing input with the command that makes it; a real run stops, naming them."""

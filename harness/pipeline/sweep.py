@@ -275,7 +275,7 @@ def _done(job: Job) -> bool:
 def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "runs/physgt", evaluator: str = "runs/evaluator",
               cache: str = "runs/sweeps", out: str = "results/tables", seeds: list[int] | None = None,
               only: list[str] | None = None, jobs: int = 1, dry_run: bool = False, force: bool = False,
-              progress: bool = True, executor=None, ray_address: str | None = None, reuse: str | None = None,
+              progress: bool = True, executor=None, ray_address: str | None = None, reuse: str | list | None = None,
               tables: bool = False) -> dict:  # fmt: skip
     sweep = read_sweep(path)
     cache_dir, ev_dir = Path(cache), Path(evaluator)
@@ -292,13 +292,13 @@ def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "run
         return {"sweep": sweep.name, "profile": profile, "jobs": len(planned), "todo": len(planned), "adopt": 0,
                 "missing": [what for what, _ in missing]}  # fmt: skip
     ev_hash = sha256_file(ev_dir / "evaluator.pt")[:16]
-    adopt: dict[str, str] = {}  # job key -> the reproduce stage it is (--reuse)
+    adopt: dict = {}  # job key -> the --reuse source's name for it
     reuse_from = None
     if reuse and not force:
         from harness.data.episodes import load_dataset
-        from harness.pipeline.sweep_reuse import Reuse, adoptable
+        from harness.pipeline.sweep_reuse import Sources, adoptable
 
-        reuse_from = Reuse(reuse)
+        reuse_from = Sources(reuse)
         prof = sweep.profile(profile)
         configs = {j.key: resolved_config(j.cell, prof, j.seed) for j in planned if j.kind == "train"}
         adopt = adoptable(planned, reuse_from, configs, load_dataset(data).data_hash, ev_hash, _done)
@@ -445,9 +445,10 @@ def add_parser(sub) -> None:
         "--ray-address", metavar="ADDR", help="Ray cluster to connect to (default RAY_ADDRESS, else local)"
     )
     p.add_argument(
-        "--reuse", metavar="RUNS",
+        "--reuse", metavar="RUNS", action="append",
         help="a `harness reproduce` output: adopt its trainings and runs where they are exactly this sweep's "
-        "jobs (same config, data, evaluator, options), instead of running them again",
+        "jobs (same config, data, evaluator, options), instead of running them again; or a finished "
+        "`harness train --out DIR`: adopted for the training job of its config and data (repeatable)",
     )  # fmt: skip
     p.add_argument(
         "--tables", action="store_true", help="then write the sweep's tables (as `harness tables`)"

@@ -11,6 +11,12 @@ when, and only when, it is what the job would make:
   the record keeps for its inputs) with the evaluator the sweep was given (by the hash of
   ``evaluator.pt``), and its options and protocol are the job's.
 
+``--reuse`` also takes a finished training made outside any pipeline (``harness train --out
+DIR``: ``model.pt`` and ``summary.json`` there, no ``last.pt`` left): it is adopted for the
+training job whose resolved config and data hash its final checkpoint holds, and the job's
+runs are then run as usual (a plain training has no runs to adopt). ``--reuse`` may be given
+several times; the sources are asked in order.
+
 Anything else is run as usual. An adopted entry is a copy of the stage's directory (hard
 links where the file system allows) whose ``sweep_key.json`` says where it came from; the
 cell summary ``harness sweep`` writes carries that too (``sweep.adopted_from``).
@@ -113,13 +119,84 @@ class Reuse:
                                                     "adopted_from": str(src), "adopted_stage": name})  # fmt: skip
 
 
-def adoptable(jobs: list, reuse: Reuse, configs: dict[str, dict], data_hash: str, evaluator_hash: str,
+class Trained:
+    """A finished training made outside a pipeline (``harness train --out DIR``)."""
+
+    def __init__(self, path: str | Path):
+        from methods.common.checkpoint import FINAL, LAST
+
+        self.path = Path(path)
+        if (self.path / LAST).exists():
+            raise ValueError(
+                f"--reuse {self.path}: an unfinished training ({LAST} is there); finish it first"
+            )
+        missing = [f for f in (FINAL, "summary.json") if not (self.path / f).is_file()]
+        if missing:
+            raise ValueError(f"--reuse {self.path}: neither a `harness reproduce --out` directory (no "
+                             f"reproduce.json) nor a finished `harness train --out` one (no {', '.join(missing)})")  # fmt: skip
+
+    def training(self, method: str, config: dict, data_hash: str) -> str | None:
+        from harness.resolve import read_checkpoint
+
+        ckpt = read_checkpoint(method, self.path)
+        if ckpt and ckpt.get("data_hash") == data_hash and _plain(ckpt.get("config")) == _plain(config):
+            return str(self.path)
+        return None
+
+    def run(self, trained: str, argv: list[str], evaluator_hash: str) -> None:
+        return None  # a plain training's checkpoint was rolled out by nothing this sweep can check
+
+    def source(self, name: str) -> Path:
+        return self.path
+
+    def adopt(self, name: str, dest: Path, key: str, argv: list[str]) -> None:
+        _copy_tree(self.path, dest)
+        write_json_atomic(dest / "sweep_key.json", {"key": key, "argv": list(argv), "finished": True,
+                                                    "adopted_from": str(self.path)})  # fmt: skip
+
+
+class Sources:
+    """Every ``--reuse`` source, asked in order: a reproduce output (``Reuse``) or a finished
+    training (``Trained``). A name is (source index, the source's own name)."""
+
+    def __init__(self, paths: str | Path | list):
+        from harness.pipeline import reproduce as rp
+
+        paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
+        self.items = [Reuse(p) if (Path(p) / rp.RECORD).is_file() else Trained(p) for p in paths]
+
+    def training(self, method: str, config: dict, data_hash: str) -> tuple | None:
+        for i, src in enumerate(self.items):
+            name = src.training(method, config, data_hash)
+            if name:
+                return (i, name)
+        return None
+
+    def run(self, trained, argv: list[str], evaluator_hash: str) -> tuple | None:
+        # ``trained`` is a name from this call, or a stage name read back from an entry adopted
+        # before (then any reproduce output may hold its runs)
+        cands = [trained] if isinstance(trained, tuple) else [(i, trained) for i, s in enumerate(self.items)
+                                                              if isinstance(s, Reuse) and trained in s.stages]  # fmt: skip
+        for i, name in cands:
+            found = self.items[i].run(name, argv, evaluator_hash)
+            if found:
+                return (i, found)
+        return None
+
+    def source(self, name: tuple) -> Path:
+        return self.items[name[0]].source(name[1])
+
+    def adopt(self, name: tuple, dest: Path, key: str, argv: list[str]) -> None:
+        self.items[name[0]].adopt(name[1], dest, key, argv)
+
+
+def adoptable(jobs: list, reuse, configs: dict[str, dict], data_hash: str, evaluator_hash: str,
               done) -> dict[str, str]:  # fmt: skip
-    """Job key -> the reproduce stage that is exactly that job, for every job of ``jobs`` (in
-    plan order: a run after its training) that ``reuse`` holds and that is not ``done``
-    already; ``configs`` maps a training job's key to its resolved config."""
-    stage_of: dict[Path, str] = {}  # a training's cache entry -> the reproduce stage it is
-    found: dict[str, str] = {}
+    """Job key -> the source's name for exactly that job, for every job of ``jobs`` (in plan
+    order: a run after its training) that ``reuse`` (``Sources``) holds and that is not
+    ``done`` already; ``configs`` maps a training job's key to its resolved config."""
+    stage_of: dict = {}  # a training's cache entry -> what it was adopted from
+    found: dict = {}
     for job in jobs:
         if job.kind == "train":
             if done(job):
