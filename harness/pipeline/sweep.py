@@ -100,6 +100,7 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     if prof.get("split", "test") == "val":  # the val captions, their Phys-GT the FID reference
         run_args += ["--split", "val", "--data", str(data)]
         run_keyed += ["--split", "val", "--data", data_hash]
+    base_args, base_keyed = list(run_args), list(run_keyed)  # a cell's `sampling` goes after them
     spec = prof.get("perturb")  # a profile with pushes: every row rolled out under them too
     push_args = ["--perturb", str(spec), *[str(a) for a in prof.get("perturb_run", [])]] if spec else []
 
@@ -110,16 +111,22 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
 
     for cell in cells:
         if cell.method == "physgt":
+            if cell.sampling:
+                raise ValueError(
+                    f"{sweep.path}, cell {cell.name}: the Phys-GT row samples nothing (no sampling)"
+                )
             key = _key({"kind": "physgt", "data": data_hash, "evaluator": ev_hash})
             jobs.append(Job(cell, 0, "physgt", key, ("eval", "--physgt", str(data), "--split", "test"),
                             cache / "physgt" / key))  # fmt: skip
             if spec:  # Phys-GT's own falls under pushes: the expert tracking each clip (methods.expert)
                 jobs.append(push_job(cell, 0, {"method": "expert", "data": data_hash, "evaluator": ev_hash,
-                                               "run": run_keyed}, ("run", "--method", "expert", "--evaluator",
-                                               str(evaluator), *_motions_of(data), *run_args)))  # fmt: skip
+                                               "run": base_keyed}, ("run", "--method", "expert", "--evaluator",
+                                               str(evaluator), *_motions_of(data), *base_args)))  # fmt: skip
             continue
         if cell.method not in known:
             continue  # not built yet: the tables print its note
+        flags = _sampling_flags(sweep, cell)
+        run_args, run_keyed = [*base_args, *flags], [*base_keyed, *flags]
         if not needs_checkpoint(cell.method):  # a reference row: no training
             payload = {"kind": "run", "method": cell.method, "evaluator": ev_hash, "run": run_keyed}
             argv = ("run", "--method", cell.method, "--evaluator", str(evaluator), *run_args)
@@ -155,6 +162,23 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
                                                   str(tout / "model.pt"), "--evaluator", str(evaluator),
                                                   *run_args)))  # fmt: skip
     return jobs
+
+
+def _sampling_flags(sweep: Sweep, cell: Cell) -> list[str]:
+    """The ``harness run`` flags of a cell's ``sampling`` table, each checked against the
+    method's own sampling options."""
+    if not cell.sampling:
+        return []
+    from harness.methods import load_method
+
+    options = {o.name: o for o in load_method(cell.method).sampling_options}
+    flags = []
+    for name, value in cell.sampling.items():
+        if name not in options:
+            raise ValueError(f"{sweep.path}, cell {cell.name}: sampling option {name!r} is not one of "
+                             f"{cell.method}'s ({', '.join(options) or 'none'})")  # fmt: skip
+        flags += [options[name].flag, str(value)]
+    return flags
 
 
 def missing_inputs(data: Path, evaluator: Path) -> list[tuple[str, str]]:

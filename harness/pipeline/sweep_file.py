@@ -21,6 +21,9 @@ class Cell:
     sets: dict = field(default_factory=dict)
     note: str = ""  # why a cell has no result, when its method is not built yet
     scale: float = 1.0  # the profile config's training iterations times this (a compute curve)
+    # inference settings its runs pass to `harness run` (flag = value): a choice `harness tune`
+    # made on val, named beside the cell; keyed into its runs, not into its training
+    sampling: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -68,16 +71,18 @@ def read_sweep(path: str | Path) -> Sweep:
         raise ValueError(f"{path}: unknown key(s) {unknown}")
     cells = []
     for i, c in enumerate(doc.get("cells", []), start=1):
-        bad = sorted(set(c) - {"name", "label", "method", "set", "note", "scale"})
+        bad = sorted(set(c) - {"name", "label", "method", "set", "note", "scale", "sampling"})
         if bad or "name" not in c or "method" not in c:
-            raise ValueError(
-                f"{path}, cell {i}: needs name and method (and optional label, set, note, scale); unknown {bad}"
-            )
+            raise ValueError(f"{path}, cell {i}: needs name and method (and optional label, set, note, scale, "
+                             f"sampling); unknown {bad}")  # fmt: skip
+        sampling = c.get("sampling", {})
+        if not isinstance(sampling, dict) or any(isinstance(v, dict | list) for v in sampling.values()):
+            raise ValueError(f"{path}, cell {c['name']}: sampling must be a table of option = value")
         scale = c.get("scale", 1.0)
         if isinstance(scale, bool) or not isinstance(scale, int | float) or scale <= 0:
             raise ValueError(f"{path}, cell {c['name']}: scale must be a positive number, got {scale!r}")
         cells.append(Cell(c["name"], c.get("label", c["name"]), c["method"], dict(c.get("set", {})),
-                          c.get("note", ""), float(scale)))  # fmt: skip
+                          c.get("note", ""), float(scale), dict(sampling)))  # fmt: skip
     if not cells:
         raise ValueError(f"{path}: no [[cells]]")
     names = [c.name for c in cells]

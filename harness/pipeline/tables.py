@@ -46,9 +46,12 @@ TIMED = ("real_time_factor",)
 # rolled out; not ranked. "budget_ratio": its training hours over MIND's row's
 BUDGET = {"iterations": "Iterations", "batch": "Batch", "parameters": "Parameters",
           "train_hours": "Training [h]", "budget_ratio": "Hours / MIND's"}  # fmt: skip
+# the inference options a method's paper leaves open (``SamplingOption.open``), as the row's
+# run sampled with them: the tuning that is part of the comparison; not ranked
+OPEN = "open_settings"
 LAYOUTS = {
     "comparison": (
-        ("top1", "top2", "top3", "top3_ratio", "fid", "mm_dist", "diversity", "multimodality", *BUDGET),
+        ("top1", "top2", "top3", "top3_ratio", "fid", "mm_dist", "diversity", "multimodality", OPEN, *BUDGET),
         "comparison",
     ),
     "physics_comparison": (tuple(PHYSICS), "physics_metric_comparsion"),
@@ -103,6 +106,21 @@ def _metric(summary: dict, key: str):
     return (p["mean"], p["ci"]) if p else None
 
 
+def _open_settings(summary: dict):
+    """("guidance 1, schedule pyramid", None): the row's open sampling options as its run used
+    them; "none" for a method whose paper leaves none open; None without a method."""
+    from harness.methods import load_method
+
+    try:
+        opts = [o.name for o in load_method(summary["method"]).sampling_options if o.open]
+    except (KeyError, ValueError):  # the Phys-GT row, or a method not built here
+        return None
+    used = summary.get("sampling") or {}
+    text = ", ".join(f"{n.replace('_', ' ')} {used[n]:g}" if isinstance(used.get(n), float)
+                     else f"{n.replace('_', ' ')} {used.get(n)}" for n in opts)  # fmt: skip
+    return (text or "none", None)
+
+
 def _ci_over_seeds(means: list[float]) -> float:
     return float(1.96 * np.std(means) / np.sqrt(len(means))) if len(means) > 1 else 0.0
 
@@ -123,6 +141,9 @@ def load_rows(sweep, profile: str, cells_dir: Path, keys: tuple[str, ...]) -> li
                 continue
             if k in BUDGET:
                 values[k] = (cost[k], None) if cost else None
+                continue
+            if k == OPEN:
+                values[k] = _open_settings(summaries[0])
                 continue
             got = [_metric(s, k) for s in (pushed if k in PUSHED else summaries)]
             if not got:
@@ -230,7 +251,7 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
         if "budget_ratio" in keys and r.values.get("train_hours") and mind_hours and mind_hours[0]:
             r.values["budget_ratio"] = (r.values["train_hours"][0] / mind_hours[0], None)
     titles = {**{k: f"{t} {d}" for k, (t, d) in T2M.items()}, **{k: f"{t} {d}" for k, (t, d) in PHYSICS.items()},
-              "top3_ratio": "Top-3 / Phys-GT ↑", **BUDGET}  # fmt: skip
+              "top3_ratio": "Top-3 / Phys-GT ↑", OPEN: "Open settings (val)", **BUDGET}  # fmt: skip
     directions = {
         **{k: d for k, (_, d) in T2M.items()},
         **{k: d for k, (_, d) in PHYSICS.items()},
@@ -239,7 +260,7 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
     ranks = {
         k: _ranks(rows, k, directions[k], (gt.values.get(k) or (None,))[0] if gt else None)
         for k in keys
-        if k not in BUDGET
+        if k not in BUDGET and k != OPEN
     }
     md = [f"| {'row'} | " + " | ".join(titles[k] for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
     tex = ["\\begin{tabular}{l" + "c" * len(keys) + "}", " & ".join(["", *[titles[k] for k in keys]]) + " \\\\",
@@ -258,7 +279,7 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
                 flat += ["", ""]
                 continue
             digits = 3 if k in ("fall_rate", "fall_rate_push", "real_time_factor", "top3_ratio") else 4
-            text = _fmt_budget(k, v[0]) if k in BUDGET else _fmt(v, digits)
+            text = v[0] if k == OPEN else _fmt_budget(k, v[0]) if k in BUDGET else _fmt(v, digits)
             rank = ranks.get(k, {}).get(r.cell)
             cells_md.append(f"**{text}**" if rank == 1 else f"<u>{text}</u>" if rank == 2 else text)
             tex_text = text.replace("±", "$\\pm$")
@@ -284,6 +305,9 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
               + ("Iterations, batch, parameters and training hours: what the rolled-out checkpoint's training cost "
                  "(its stages' iterations, its last stage's batch, the tensors it samples with, the workspace's "
                  "measured hours; harness/budget.py); Hours / MIND's: the budget ratio. " if "iterations" in keys else "")
+              + ("Open settings (val): the inference options each method's paper leaves open, as the row's run "
+                 "used them, chosen on val by one rule for every method (configs/tuning/val.toml; results/tuning/). "
+                 if OPEN in keys else "")
               + sweep.footer.replace("\n", " "))  # fmt: skip
     if any(k in PUSHED for k in keys):
         spec = _push_spec(sweep, profile, cells_dir)
