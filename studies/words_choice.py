@@ -1,6 +1,6 @@
 """MIND's training-caption options chosen on val (``configs/sweeps/mind_words.toml``).
 
-``python -m studies.words_choice [--sweep FILE] [--profile P] [--cells DIR] [--evaluator DIR]
+``python -m studies.words_choice [--sweep FILE] [--profile P] [--cells DIR ...] [--evaluator DIR]
 [--motions DIR] [--out DIR] [--quiet]``: after ``harness sweep mind_words --profile P --out
 CELLS`` has trained each cell and rolled it out on val, this measures on every cell's
 checkpoint the two figures the flips aim at (each skipped when its file already holds that
@@ -105,7 +105,7 @@ def measure_cell(
             "switches_n": int(sw["switched"]["n"])}  # fmt: skip
 
 
-def choose(sweep_file: str = "mind_words", profile: str = "cpu", cells: str = "results/tables",
+def choose(sweep_file: str = "mind_words", profile: str = "cpu", cells: str | list = "results/tables",
            evaluator: str | None = None, motions: str = "runs/motions", out: str = "runs/words_choice",
            progress: bool = True) -> dict:  # fmt: skip
     from harness.pipeline.sweep_file import read_sweep
@@ -114,12 +114,16 @@ def choose(sweep_file: str = "mind_words", profile: str = "cpu", cells: str = "r
     sweep = read_sweep(sweep_file)
     outp = Path(out)
     rows = []
+    dirs = [cells] if isinstance(cells, (str, Path)) else list(cells)
     for cell in sweep.cells:
-        files = sorted((Path(cells) / profile / sweep.name).glob(f"{cell.name}_seed*.json"))
+        # the first of ``dirs`` that holds the cell (a flip run on other data has a dir of its own)
+        found = [sorted((Path(d) / profile / sweep.name).glob(f"{cell.name}_seed*.json")) for d in dirs]
+        files = next((f for f in found if f), [])
         if len(files) != 1:
             raise ValueError(
-                f"{Path(cells) / profile / sweep.name}: cell {cell.name} has {len(files)} summaries; "
-                f"run `harness sweep {sweep.name} --profile {profile} --out {cells}` first (one seed)"
+                f"{', '.join(str(Path(d) / profile / sweep.name) for d in dirs)}: cell {cell.name} has "
+                f"{len(files)} summaries; run `harness sweep {sweep.name} --profile {profile} --out DIR` first "
+                "(one seed)"
             )
         summary = json.loads(files[0].read_text())
         if summary.get("split") != "val":
@@ -172,7 +176,9 @@ def main(argv: list[str] | None = None) -> int:
         "--sweep", default="mind_words", metavar="FILE", help="the sweep file (default mind_words)"
     )
     p.add_argument("--profile", default="cpu")
-    p.add_argument("--cells", default="results/tables", metavar="DIR", help="harness sweep's --out")
+    p.add_argument("--cells", action="append", metavar="DIR",
+                   help="harness sweep's --out (default results/tables); repeatable: each cell is read from the "
+                   "first that holds it, e.g. a flip trained on other data first")  # fmt: skip
     p.add_argument("--evaluator", metavar="DIR", help="default: the one each cell's val run used")
     p.add_argument(
         "--motions", default="runs/motions", metavar="DIR", help="the motion library (val captions)"
@@ -182,9 +188,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     set_command(["words_choice", *(sys.argv[1:] if argv is None else argv)])
     try:
-        doc = choose(
-            args.sweep, args.profile, args.cells, args.evaluator, args.motions, args.out, not args.quiet
-        )
+        doc = choose(args.sweep, args.profile, args.cells or ["results/tables"], args.evaluator, args.motions,
+                     args.out, not args.quiet)  # fmt: skip
     except ValueError as err:
         p.exit(2, f"error: {err}\n")
     print(_table(doc))

@@ -79,3 +79,32 @@ def test_the_choice_reads_each_cells_val_run_and_measurements_and_writes_its_tab
     (cells / "switch_seed0.json").write_text(json.dumps({"split": "test"}))
     with pytest.raises(ValueError, match="choices are made on val"):
         choose("mind_words", "cpu", str(tmp_path / "cells"), out=str(out), progress=False)
+
+
+def test_a_flip_trained_on_other_data_is_read_from_its_own_cells_dir_first(tmp_path):
+    """The joined-episode switch cell: its own sweep --out, the default from the plain one."""
+    plain, joins, out = (
+        tmp_path / "plain" / "cpu" / "mind_words",
+        tmp_path / "joins" / "cpu" / "mind_words",
+        tmp_path / "c",
+    )
+    for d in (plain, joins):
+        d.mkdir(parents=True)
+    for where, name, sw in ((plain, "shipped", 0.24), (plain, "paraphrase", 0.24), (plain, "switch", 0.25),
+                            (joins, "switch", 0.60)):  # fmt: skip
+        ckpt = str(where / f"{name}.pt")
+        (where / f"{name}_seed0.json").write_text(json.dumps({
+            "split": "val", "rollouts": 1000, "fall_rate": 0.15, "checkpoint": ckpt,
+            "metrics": {"reps": 1, "pairs_per_rep": 512, "top3": {"mean": 0.6, "ci": 0.0}}}))  # fmt: skip
+        cell_out = out / name
+        cell_out.mkdir(parents=True, exist_ok=True)
+        (cell_out / "phrasings.json").write_text(json.dumps({"checkpoint": ckpt, "nearest_family_accuracy": 0.37,
+                                                             "rollouts": 290}))  # fmt: skip
+        (cell_out / "switch.json").write_text(json.dumps({"checkpoint": ckpt,
+                                                          "switched": {"share": sw, "ci": 0.055, "n": 240}}))  # fmt: skip
+    doc = choose(
+        "mind_words", "cpu", [str(tmp_path / "joins"), str(tmp_path / "plain")], out=str(out), progress=False
+    )
+    by = {r["cell"]: r for r in doc["rows"]}
+    assert by["switch"]["checkpoint"].startswith(str(joins)) and by["switch"]["adopt"]
+    assert doc["adopted"] == {"switch_captions": 0.5}

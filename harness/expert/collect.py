@@ -79,6 +79,11 @@ class CollectConfig:
     #: the failure (0: dropped, as any failed episode); kept only if that leaves
     #: ``DAGGER_MIN_PREFIX`` rows or more
     dagger_keep_prefix: int = 0
+    #: joined episodes (``harness.motion.joins``): per train clip, episode ``<clip>_j<k>``
+    #: tracks the clip, a ``join_blend``-frame transition and a clip of another family
+    #: re-anchored where it ended, clean; 0: none (a collection as before them)
+    joins: int = 0
+    join_blend: int = 15
 
     def attempts(self, configs: int) -> int:
         return self.max_attempts or configs
@@ -95,6 +100,8 @@ class CollectConfig:
         else:
             for key in [k for k in out if k.startswith("dagger")]:
                 del out[key]
+        if not self.joins:  # a collection without joins keeps its config (and its job) as before them
+            del out["joins"], out["join_blend"]
         return out
 
 
@@ -105,7 +112,14 @@ def episode_plan(clip: MotionClip, cfg: CollectConfig) -> list[tuple[str, bool, 
     plan = [(f"{clip.clip_id}_{k}", k > 0, False) for k in range(cfg.noisy + 1)]
     if clip.split == "train":
         plan += [(f"{clip.clip_id}_d{j}", True, True) for j in range(1, len(cfg.dagger_checkpoints) + 1)]
+        plan += [(f"{clip.clip_id}_j{k}", False, False) for k in range(1, cfg.joins + 1)]
     return plan
+
+
+def join_index(episode_id: str) -> int | None:
+    """k of a joined episode ``<clip>_j<k>``; None for any other episode."""
+    head, sep, k = episode_id.rpartition("_j")
+    return int(k) if sep and head and k.isdigit() else None
 
 
 def dagger_round(episode_id: str) -> int:
@@ -272,6 +286,8 @@ class Tracker:
             ep.extra["attempt"] = attempt
         if cfg.rewind:
             ep.extra["schedule"] = schedule
+        if "join" in clip.params:  # where the second clip's part starts, and its words
+            ep.extra["join"] = clip.params["join"]
         if driver is not None:
             ep.extra["dagger"] = {"policy_frames": driver.frames_driven(len(errors))}
             if failed_at is not None:
@@ -360,8 +376,13 @@ def collect(
         plan = episode_plan(clip, cfg)
         order += [eid for eid, _, _ in plan]
         todo = [p for p in plan if p[0] not in done]
-        if todo:
-            jobs.append((out_dir, clip, todo))
+        own = [p for p in todo if join_index(p[0]) is None]
+        if own:
+            jobs.append((out_dir, clip, own))
+        for p in todo:  # a joined episode tracks its own reference: a job of its own
+            k = join_index(p[0])
+            if k is not None:
+                jobs.append((out_dir, joined(clips, clip, k, cfg), [p]))
     n_todo = sum(len(j[2]) for j in jobs)
     totals = {"wall": 0.0, "sim": 0.0, "kept": 0.0, "force": 0.0}
     bar = tqdm(
@@ -404,13 +425,26 @@ def collect(
     }
 
 
+def joined(clips: list[MotionClip], clip: MotionClip, k: int, cfg: CollectConfig) -> MotionClip:
+    """The reference of episode ``<clip>_j<k>``: ``clip`` joined with its partner among ``clips``."""
+    from harness.motion.joins import join_clips, partner
+
+    other = partner(clips, clip, k, cfg.seed)
+    if other is None:
+        raise ValueError(f"--joins: no {clip.split} clip of a family other than {clip.family} to join "
+                         f"{clip.clip_id} with (select more families)")  # fmt: skip
+    return join_clips(clip, other, cfg.join_blend)
+
+
 def summarise(data, run: dict, seconds: float, workers: int) -> dict:
     """The figures of ``harness collect``'s summary.json, from the finalized dataset."""
     everything = data.episodes
     # DAgger episodes are policy-driven training data, not the expert's: they get figures of
     # their own, and the expert's figures (the bars of Phys-GT) are over the others
     is_dagger = everything["extra"].map(lambda e: "dagger" in json.loads(e))
-    table, dagger = everything[~is_dagger], everything[is_dagger]
+    # joined episodes track references made of two clips, not the library's: figures of their own too
+    is_join = everything["extra"].map(lambda e: "join" in json.loads(e))
+    table, dagger, joins = everything[~is_dagger & ~is_join], everything[is_dagger], everything[is_join]
     clean = table[~table["noisy"]]
     by_family = defaultdict(dict)
     for fam, grp in table.groupby("family"):
@@ -445,6 +479,7 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
         else None,
         "new_episodes_this_run": run["new_episodes"],
         **(_dagger_figures(dagger) if len(dagger) else {}),
+        **(_join_figures(joins) if len(joins) else {}),
         "max_external_force": run["max_external_force"],
         "wall_seconds": round(seconds, 1),
         "workers": workers,
@@ -478,3 +513,14 @@ def _dagger_figures(dagger) -> dict:
         out["dagger_prefix_episodes"] = int(prefix.sum())
         out["dagger_kept_rate"] = round(float(kept.mean()), 4)
     return out
+
+
+def _join_figures(joins) -> dict:
+    pair = joins["extra"].map(lambda e: json.loads(e)["join"]["family"])
+    return {
+        "join_episodes": int(len(joins)),
+        "join_success_rate": round(float(joins["success"].mean()), 4),
+        "join_success_rate_by_second_family": {
+            fam: round(float(g["success"].mean()), 4) for fam, g in sorted(joins.groupby(pair))
+        },
+    }

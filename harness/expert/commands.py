@@ -75,6 +75,8 @@ class CollectOptions:
     dagger_segment: int = 8
     dagger_max_attempts: int = 4
     dagger_keep_prefix: int = 0
+    joins: int = 0
+    join_blend: int = 15
     base: str | None = None
     executor: str = "local"  # where the episodes are rolled out (harness.executors); the data is the same
     ray_address: str | None = None
@@ -94,7 +96,8 @@ class CollectOptions:
             per_family=args.per_family, split=args.split, retries=retries, rewind=args.rewind,
             max_attempts=args.max_attempts, dagger_checkpoints=tuple(args.dagger_ckpt or ()),
             dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
-            dagger_max_attempts=args.dagger_attempts, dagger_keep_prefix=args.dagger_keep_prefix, base=args.base,
+            dagger_max_attempts=args.dagger_attempts, dagger_keep_prefix=args.dagger_keep_prefix, joins=args.joins,
+            join_blend=args.join_blend, base=args.base,
             executor=args.executor, ray_address=args.ray_address,
         )  # fmt: skip
 
@@ -118,6 +121,10 @@ def resolve_config(opts: CollectOptions) -> CollectConfig:
         list(opts.dagger_checkpoints), opts.dagger_method, opts.dagger_share, opts.dagger_segment,
         opts.dagger_max_attempts, opts.dagger_keep_prefix,
     )  # fmt: skip
+    if opts.joins < 0:
+        raise ValueError(f"--joins must be >= 0, got {opts.joins}")
+    if opts.join_blend < 0:
+        raise ValueError(f"--join-blend must be >= 0, got {opts.join_blend}")
     model = build_model()
     load_expert(opts.expert, model, opts.expert_config)  # fail early on a bad name or config
     if retries is None:
@@ -142,6 +149,8 @@ def resolve_config(opts: CollectOptions) -> CollectConfig:
         rewind=rewind,
         max_attempts=max_attempts,
         **dagger_fields,
+        joins=int(opts.joins),
+        join_blend=int(opts.join_blend),
     )
 
 
@@ -221,7 +230,9 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
     episode's rollout depends only on its clip, its id and the config), so round j+1 needs
     only the new ``_d<j+1>`` episodes. The base must be the same job up to its DAgger rounds:
     the same motion library, the same collect config without the DAgger fields, and DAgger
-    checkpoints (by hash) and settings that are a prefix of this job's."""
+    checkpoints (by hash) and settings that are a prefix of this job's. Joined episodes
+    (``--joins``) are added the same way to a base that has none: the base's episodes are
+    this job's, the ``_j<k>`` ones are collected."""
     import os
     import shutil
 
@@ -248,6 +259,8 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
         cfg.pop("dagger_checkpoint_hashes", None)
     if not t_hashes:  # no DAgger round in the base: its config has no DAgger settings at all
         mine = {k: v for k, v in mine.items() if not k.startswith("dagger")}
+    if "joins" not in theirs:  # a base without joined episodes: this job adds them
+        mine = {k: v for k, v in mine.items() if k not in ("joins", "join_blend")}
     diff = sorted(k for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k))
     if diff:
         raise ValueError(f"--base {base}: another collect config ({', '.join(diff)} differ)")
@@ -390,6 +403,19 @@ def add_parser(sub) -> None:
         help="keep a DAgger episode the expert cannot save up to FRAMES frames before its failure "
         "(its rows are DAgger labels too; kept if 32 rows or more remain); default 0: dropped",
     )  # fmt: skip
+    col.add_argument(
+        "--joins", type=int, default=0, metavar="K",
+        help="K joined episodes per train clip, <clip>_j<k>: the clip, a transition and a clip of another "
+        "family re-anchored where it ended, tracked clean (training windows in which the caption changes; "
+        "docs/expert.md, Joined episodes); default 0",
+    )  # fmt: skip
+    col.add_argument(
+        "--join-blend",
+        type=int,
+        default=15,
+        metavar="FRAMES",
+        help="frames of the pose transition between a joined episode's two clips (default 15)",
+    )
     col.add_argument(
         "--executor", choices=("local", "ray"), default="local",
         help="local: worker processes here (default); ray: actors on a Ray cluster (--ray-address or RAY_ADDRESS, "

@@ -52,7 +52,22 @@ def collected_segments(data: PhysDataset) -> dict:
     if got != data.manifest.get("motion_data_hash"):
         raise ValueError(f"{where}: motion_library {motions} holds data {got}, the data was collected from "
                          f"{data.manifest.get('motion_data_hash')} (field motion_data_hash)")  # fmt: skip
-    return library_segments(motions)
+    return library_segments(motions) | joined_segments(data)
+
+
+def joined_segments(data: PhysDataset) -> dict:
+    """clip id -> the second part of every joined episode of ``data`` (``harness collect
+    --joins``: ``extra["join"]``, harness.motion.joins), as a composition's later segment."""
+    import json
+
+    from harness.motion.segments import Segment
+
+    out = {}
+    for clip, extra in zip(data.episodes["clip_id"], data.episodes["extra"], strict=True):
+        j = json.loads(extra).get("join")
+        if j:
+            out[clip] = [Segment(int(j["start"]), j["family"], tuple(j["captions"]))]
+    return out
 
 
 class Batches:
