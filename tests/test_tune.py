@@ -50,8 +50,15 @@ def test_a_variant_row_runs_its_method_and_must_name_its_checkpoint(tmp_path):
     g = t.methods["uniphys_raw"]
     assert g.method == "uniphys" and g.variant and len(g.points()) == 2
     with pytest.raises(ValueError, match="a variant row of uniphys needs its checkpoint"):
-        plan(t, Path("x"), Path("y"), tmp_path / "cache")  # before it looks for the data
+        plan(
+            t, Path("x"), Path("y"), tmp_path / "cache", only=["uniphys_raw"]
+        )  # before it looks for the data
+    skipped = []  # not named: left out, saying so (its training may not exist yet)
+    with pytest.raises(ValueError, match="no Phys-GT dataset"):
+        plan(t, Path("x"), Path("y"), tmp_path / "cache", skipped=skipped)
+    assert len(skipped) == 1 and "needs its checkpoint" in skipped[0] and skipped[0].endswith("skipped")
     assert not read_tuning("val").methods["mind"].variant
+    assert read_tuning("val").methods["uniphys_raw"].variant  # the comparison's variant row has its table
 
 
 @pytest.mark.parametrize(

@@ -25,6 +25,7 @@ import argparse
 import hashlib
 import itertools
 import json
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -197,9 +198,11 @@ def _flags(options: dict) -> list[str]:
 
 
 def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | None = None,
-         ckpts: dict[str, str] | None = None) -> dict[str, list[Point]]:  # fmt: skip
+         ckpts: dict[str, str] | None = None, skipped: list[str] | None = None) -> dict[str, list[Point]]:  # fmt: skip
     """Every method's points, keyed by content. ``ckpts``: method -> checkpoint, in place of
-    the file's ``ckpt`` or the method's default (a checkpoint trained since the file was written)."""
+    the file's ``ckpt`` or the method's default (a checkpoint trained since the file was written).
+    A variant row with no checkpoint named is an error when ``only`` names it, else it is left
+    out and a line saying so goes to ``skipped`` (its training may not exist yet)."""
     from harness.data.episodes import load_dataset
     from harness.methods import needs_checkpoint
     from harness.resolve import default_checkpoint
@@ -208,6 +211,7 @@ def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | 
     missing = sorted((set(only or []) | set(ckpts)) - set(t.methods))
     if missing:
         raise ValueError(f"{t.path}: no [methods.{missing[0]}]; it has {', '.join(t.methods)}")
+    unnamed = set()
     for name, g in t.methods.items():  # a variant row's checkpoint is not its method's default
         if (
             (not only or name in only)
@@ -215,8 +219,13 @@ def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | 
             and not (ckpts.get(name) or g.ckpt)
             and needs_checkpoint(g.method)
         ):
-            raise ValueError(f"{t.path}: [methods.{name}]: a variant row of {g.method} needs its checkpoint "
-                             f"(ckpt = PATH in the file, or --ckpt {name}=PATH)")  # fmt: skip
+            why = (f"{t.path}: [methods.{name}]: a variant row of {g.method} needs its checkpoint "
+                   f"(ckpt = PATH in the file, or --ckpt {name}=PATH)")  # fmt: skip
+            if only:
+                raise ValueError(why)
+            unnamed.add(name)
+            if skipped is not None:
+                skipped.append(why + ": skipped")
     if not (data / "manifest.json").is_file():
         raise ValueError(f"--data {data}: no Phys-GT dataset there (made by `harness collect`, or "
                          f"`harness reproduce --out runs --until physgt`)")  # fmt: skip
@@ -226,7 +235,7 @@ def plan(t: Tuning, data: Path, evaluator: Path, cache: Path, only: list[str] | 
     data_hash, ev_hash = load_dataset(data).data_hash, sha256_file(ev_file)[:16]
     out: dict[str, list[Point]] = {}
     for name, g in t.methods.items():
-        if only and name not in only:
+        if (only and name not in only) or name in unnamed:
             continue
         given = ckpts.get(name) or g.ckpt
         method = g.method
@@ -287,7 +296,10 @@ def run_tune(path: str | Path, data: str = "runs/physgt", evaluator: str = "runs
     from harness.provenance import provenance
 
     t = read_tuning(path)
-    planned = plan(t, Path(data), Path(evaluator), Path(cache), only, ckpts)
+    skipped: list[str] = []
+    planned = plan(t, Path(data), Path(evaluator), Path(cache), only, ckpts, skipped)
+    for line in skipped:
+        print(f"[tune] {line}", file=sys.stderr, flush=True)
     todo = [p for pts in planned.values() for p in pts if not _done(p)]
     if dry_run:
         return {name: {"points": [{"options": p.options, "out": str(p.out), "done": _done(p),
