@@ -213,3 +213,39 @@ def test_the_other_choices_train_and_track(collected, model, neutral, clips):
     tracker = load_expert("learned_tracker", model, {"checkpoint": str(out)})
     qpos, qvel = random_pose(np.random.default_rng(4), neutral)
     assert np.isfinite(tracker.act(Reference.from_clip(clips[1], model), 0, qpos[0], qvel[0])).all()
+
+
+def test_dagger_rounds_can_track_the_planners_own_plans(collected, tmp_path):
+    """``plans_from``: a share of each round's episodes tracks an open-loop plan of a CLoSD
+    planner (from the neutral pose, a train clip's caption and length), the same plans each
+    time; without it the config and its key are as before the field."""
+    from harness.motion.clip import MotionClip
+    from harness.sim.model import build_model
+    from harness.sim.pose import neutral_qpos
+    from methods.closd.config import ClosdConfig
+    from methods.closd.plugin import CLoSD
+    from methods.tracker.config import LearnedTrackerConfig
+    from methods.tracker.train import Trainer
+
+    root, data = collected
+    planner = CLoSD.train(data, ClosdConfig(width=32, layers=1, heads=2, ffn=64, batch=8, iters=4,
+                                            checkpoint_every=2, warmup=1, dropout=0.0), tmp_path / "planner",
+                          progress=False)  # fmt: skip
+    assert "plans_from" not in LearnedTrackerConfig().to_dict()
+    cfg = LearnedTrackerConfig(
+        **{**TINY, "dagger_episodes": 2, "plans_from": str(planner), "plan_share": 0.5}
+    )
+    one = Trainer(data, cfg, tmp_path / "a", False, None)
+    plans = [one.clips[int(r)] for r in one.plan_rows]
+    assert [p.clip_id for p in plans] == ["plan0_0"] and all(isinstance(p, MotionClip) for p in plans)
+    q = plans[0].to_qpos()
+    np.testing.assert_allclose(q[0], neutral_qpos(build_model()), atol=1e-6)  # from the neutral pose
+    assert plans[0].num_frames in {one.clips[int(c)].num_frames for c in one.train_clips}
+    again = Trainer(data, cfg, tmp_path / "b", False, None)
+    np.testing.assert_allclose(again.clips[int(again.plan_rows[0])].to_qpos(), q)  # the same plans
+    one._collect(0)
+    assert int(one.plan_rows[0]) in set(one.dagger.clip.tolist())  # the round tracked the plan
+    assert one.rounds[0]["episodes"] == 2
+    with pytest.raises(ValueError, match="no such planner checkpoint"):
+        Trainer(data, LearnedTrackerConfig(**{**TINY, "plans_from": str(tmp_path / "none.pt")}), tmp_path / "c",
+                False, None)  # fmt: skip

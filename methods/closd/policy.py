@@ -104,6 +104,15 @@ class ClosdPolicy:
         plan = to_qpos(self.frames.inverse(x), xy, yaw)
         return np.stack([upsample(plan[i], s, prefix[i, -1]) for i in range(self._b)])
 
+    def open_loop(self, start: np.ndarray, frames: int) -> np.ndarray:
+        """(B, 76) start qpos -> (B, frames, 76): the planner continuing its own plans from
+        ``start``, as plan-then-track's reference is made, without a simulator (after ``begin``)."""
+        source = np.asarray(start, np.float64)[:, None]
+        plans: list[np.ndarray] = []
+        while 1 + sum(p.shape[1] for p in plans) < frames:
+            plans.append(self._plan(source if not plans else np.concatenate(plans, 1)))
+        return np.concatenate([source, *plans], 1)[:, :frames]
+
     def act(self, state_history: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         qpos, qvel = np.asarray(qpos, np.float64), np.asarray(qvel, np.float64)
         self.sim.append(qpos.copy())

@@ -69,6 +69,14 @@ class LearnedTrackerConfig(TrainingConfig):
     #: a DAgger episode stops when the mean body distance to its reference exceeds this (m;
     #: Phys-GT's failure criterion) or the root falls below 0.3 m; its rows up to then are kept
     fail_distance: float = 0.5
+    # ------------------------------------------------------------ the planner's plans (ours)
+    #: a CLoSD planner checkpoint: a share ``plan_share`` of each DAgger round's episodes
+    #: track an open-loop plan of that planner (plan-then-track's reference, sampled with
+    #: ``plan_guidance`` for a train clip's caption, as long as the clip) instead of a library
+    #: clip, so the student also learns from the states imperfect plans lead it to; "" none
+    plans_from: str = ""
+    plan_share: float = 0.5
+    plan_guidance: float = 1.0
 
     method = "tracker"
     positive = "future width layers stats_rows dagger_episodes dagger_envs dagger_segment"
@@ -84,7 +92,7 @@ class LearnedTrackerConfig(TrainingConfig):
             self.dagger_iters >= 1 or self.dagger_rounds == 0,
             f"dagger_iters {self.dagger_iters} must be >= 1",
         )
-        for name in ("dagger_beta", "dagger_beta_decay", "dagger_share"):
+        for name in ("dagger_beta", "dagger_beta_decay", "dagger_share", "plan_share"):
             need(0.0 <= getattr(self, name) <= 1.0, f"{name} {getattr(self, name)} not in [0, 1]")
         need(self.fail_distance > 0, f"fail_distance {self.fail_distance} must be > 0")
         need(self.grad_clip >= 0, f"grad_clip {self.grad_clip} must be >= 0")
@@ -96,6 +104,14 @@ class LearnedTrackerConfig(TrainingConfig):
                 parse_perturb(self.push)
             except ValueError as err:
                 need(False, f"push {self.push!r}: {err}")
+
+    def to_dict(self) -> dict:
+        """Without planner plans, the config (and so a training's key) as before their fields."""
+        out = super().to_dict()
+        if not self.plans_from:
+            for name in ("plans_from", "plan_share", "plan_guidance"):
+                del out[name]
+        return out
 
     def round_beta(self, round_index: int) -> float:
         """The expert's share of the segments in DAgger round ``round_index`` (0-based)."""

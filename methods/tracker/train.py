@@ -90,6 +90,11 @@ class Trainer:
         self.kin = Kinematics(self.model)
         ids = sorted(clips)
         self.clips = [clips[c] for c in ids]
+        self.train_clips = np.arange(len(ids))  # the library's rows; the planner's plans after them
+        plans = self._plans(cfg) if cfg.plans_from else []
+        ids += [c.clip_id for c in plans]
+        self.clips += plans
+        self.plan_rows = np.arange(len(self.train_clips), len(ids))
         refs = [self._reference(i) for i in tqdm(range(len(ids)), desc="references", disable=not progress)]
         self.table = RefTable(ids, refs)
         # only the table's float32 frames are kept: the references of a round's clips are made again
@@ -113,16 +118,50 @@ class Trainer:
         self.dagger = Rows.empty()
         self.dagger_files: list[dict] = []
         self.rounds: list[dict] = []
-        # the DAgger episodes of every round: train clips drawn from the seed, a new draw per round
-        self.train_clips = np.arange(len(ids))
         features, targets = self._fit_normalisers()
         torch.manual_seed(cfg.seed)
         self.net = TrackerNet.build(cfg, features, targets)
         self.opt = torch.optim.AdamW(self.net.mlp.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         key_hash = f"{data.data_hash}+{self.motion_hash}"
+        if cfg.plans_from:  # the plans are the planner's: its weights are part of the job
+            key_hash += f"+{sha256_file(Path(cfg.plans_from))[:16]}"
         self.workspace = Workspace.of_run(self.out, METHOD, cfg, key_hash, progress, provenance)
 
     # ------------------------------------------------------------------ data
+    def _plans(self, cfg: LearnedTrackerConfig) -> list:
+        """The planner's open-loop plans the DAgger rounds may track: for each round, as many
+        as its share of the round's episodes, each for a train clip drawn from the seed, with
+        one of that clip's captions and its length, from the neutral pose (MotionClips
+        ``plan<round>_<i>``; the same plans every time on the same machine, so a resumed
+        training tracks what the first run did)."""
+        from harness.motion.clip import MotionClip
+        from harness.resolve import resolve_policy
+        from harness.sim.pose import neutral_qpos
+
+        if not Path(cfg.plans_from).is_file():
+            raise ValueError(f"plans_from {cfg.plans_from}: no such planner checkpoint")
+        policy = resolve_policy("plan_track", cfg.plans_from, {"guidance": cfg.plan_guidance}).policy
+        per_round = int(round(min(cfg.dagger_episodes, len(self.train_clips)) * cfg.plan_share))
+        start = neutral_qpos(self.model)
+        out = []
+        for r in range(cfg.dagger_rounds):
+            rng = np.random.default_rng([cfg.seed, 29, r])
+            rows = [
+                int(c)
+                for c in rng.choice(self.train_clips, per_round, replace=len(self.train_clips) < per_round)
+            ]
+            caps = [self.clips[c].captions[int(rng.integers(len(self.clips[c].captions)))] for c in rows]
+            for lo in range(0, len(rows), 32):
+                batch = rows[lo : lo + 32]
+                policy.begin(caps[lo : lo + 32], None, cfg.seed * 1000 + r * 100 + lo // 32)
+                frames = max(self.clips[c].num_frames for c in batch)
+                qpos = policy.open_loop(np.tile(start, (len(batch), 1)), frames)
+                for i, c in enumerate(batch):
+                    clip = self.clips[c]
+                    out.append(MotionClip.from_qpos(f"plan{r}_{lo + i}", qpos[i, : clip.num_frames],
+                                                    [caps[lo + i]], split="train", family=clip.family))  # fmt: skip
+        return out
+
     def _reference(self, row: int) -> Reference:
         return Reference.from_clip(self.clips[row], self.model, self.kin)
 
@@ -216,7 +255,9 @@ class Trainer:
         cfg = self.cfg
         rng = np.random.default_rng([cfg.seed, 23, round_index])
         n = min(cfg.dagger_episodes, len(self.train_clips))
-        clips = [int(c) for c in rng.choice(self.train_clips, n, replace=False)]
+        # this round's plans (``_plans``) take their share of the episodes, library clips the rest
+        plans = [int(p) for p in self.plan_rows if self.clips[p].clip_id.startswith(f"plan{round_index}_")]
+        clips = [int(c) for c in rng.choice(self.train_clips, n - len(plans), replace=False)] + plans
         self.net.mlp.eval()
         refs = {c: self._reference(c) for c in clips}
         rows, figures = collect_round(self.net, self.table, refs, clips, cfg, round_index, self.progress)
