@@ -43,12 +43,6 @@ def target_of(cell) -> str | None:
     return named[0] if named else None
 
 
-def _proportion(p: float, n: int) -> float:
-    from evaluators.physics import fall_rate_ci
-
-    return fall_rate_ci(p, n)
-
-
 def decide(default: dict, cell: dict, target: str) -> tuple[bool, str]:
     """The rule: ``default`` and ``cell`` are figure dicts (``top3``, ``top3_ci``, ``fall_rate``,
     ``fall_ci`` as ``harness.pipeline.tune.figures``; ``<target>`` and ``<target>_ci``).
@@ -87,6 +81,7 @@ def measure_cell(
     name: str, ckpt: str, evaluator: str | None, motions: str, out: Path, progress: bool
 ) -> dict:
     """The two target figures of one checkpoint, measured or read back."""
+    from evaluators.physics import fall_rate_ci
     from studies import caption_switch, phrasings
 
     cdir = out / name
@@ -100,7 +95,7 @@ def measure_cell(
                                     out=str(cdir / "switch.json"), progress=progress,
                                     rollouts=str(cdir / "switch_rollouts"))  # fmt: skip
     acc, n = float(ph["nearest_family_accuracy"]), int(ph["rollouts"])
-    return {"phrasings": acc, "phrasings_ci": _proportion(acc, n), "phrasings_n": n,
+    return {"phrasings": acc, "phrasings_ci": fall_rate_ci(acc, n), "phrasings_n": n,
             "switches": float(sw["switched"]["share"]), "switches_ci": float(sw["switched"]["ci"]),
             "switches_n": int(sw["switched"]["n"])}  # fmt: skip
 

@@ -12,7 +12,7 @@ from harness.data.episodes import load_dataset
 from harness.data.windows import CaptionDraw, WindowDataset
 from harness.expert.collect import CollectConfig, episode_plan, join_index
 from harness.motion.clip import MotionClip
-from harness.motion.joins import join_clips, partner
+from harness.motion.joins import Partners, join_clips
 from harness.motion.store import load_library
 from harness.sim import rotations as rot
 from methods.mind.train import joined_segments
@@ -59,11 +59,13 @@ def test_a_join_continues_where_the_first_clip_ends_with_the_second_re_anchored(
 def test_the_partner_is_of_another_family_drawn_from_the_seed(tiny_library):  # noqa: F811
     clips = [c for c in load_library(tiny_library) if c.split == "train"]
     c = clips[0]
-    picks = [partner(clips, c, k, 0) for k in range(1, 9)]
+    picks = [Partners(clips).of(c, k, 0) for k in range(1, 9)]
     assert all(p.family != c.family and p.split == c.split for p in picks)
-    assert [p.clip_id for p in picks] == [partner(clips, c, k, 0).clip_id for k in range(1, 9)]
+    assert [p.clip_id for p in picks] == [
+        Partners(list(reversed(clips))).of(c, k, 0).clip_id for k in range(1, 9)
+    ]
     assert len({p.family for p in picks}) > 1
-    assert partner([x for x in clips if x.family == c.family], c, 1, 0) is None
+    assert Partners([x for x in clips if x.family == c.family]).of(c, 1, 0) is None
 
 
 def test_only_train_clips_get_joined_episodes_and_a_config_without_them_is_unchanged(tiny_library):  # noqa: F811

@@ -42,6 +42,7 @@ from harness.data.episodes import Episode, done_episodes, finalize, write_episod
 from harness.expert.base import load_expert
 from harness.expert.reference import Reference
 from harness.motion.clip import MotionClip
+from harness.motion.joins import Partners
 
 #: PHC's tracking failure criterion: mean body-position error above this (m)
 FAIL_DISTANCE = 0.5
@@ -372,6 +373,7 @@ def collect(
     (out_dir / "episodes").mkdir(parents=True, exist_ok=True)
     done = done_episodes(out_dir)
     order, jobs = [], []
+    partners = None  # made at the first joined episode to collect
     for clip in clips:
         plan = episode_plan(clip, cfg)
         order += [eid for eid, _, _ in plan]
@@ -382,7 +384,8 @@ def collect(
         for p in todo:  # a joined episode tracks its own reference: a job of its own
             k = join_index(p[0])
             if k is not None:
-                jobs.append((out_dir, joined(clips, clip, k, cfg), [p]))
+                partners = partners or Partners(clips)
+                jobs.append((out_dir, joined(partners, clip, k, cfg), [p]))
     n_todo = sum(len(j[2]) for j in jobs)
     totals = {"wall": 0.0, "sim": 0.0, "kept": 0.0, "force": 0.0}
     bar = tqdm(
@@ -425,11 +428,11 @@ def collect(
     }
 
 
-def joined(clips: list[MotionClip], clip: MotionClip, k: int, cfg: CollectConfig) -> MotionClip:
-    """The reference of episode ``<clip>_j<k>``: ``clip`` joined with its partner among ``clips``."""
-    from harness.motion.joins import join_clips, partner
+def joined(partners: Partners, clip: MotionClip, k: int, cfg: CollectConfig) -> MotionClip:
+    """The reference of episode ``<clip>_j<k>``: ``clip`` joined with its partner."""
+    from harness.motion.joins import join_clips
 
-    other = partner(clips, clip, k, cfg.seed)
+    other = partners.of(clip, k, cfg.seed)
     if other is None:
         raise ValueError(f"--joins: no {clip.split} clip of a family other than {clip.family} to join "
                          f"{clip.clip_id} with (select more families)")  # fmt: skip
@@ -441,9 +444,10 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
     everything = data.episodes
     # DAgger episodes are policy-driven training data, not the expert's: they get figures of
     # their own, and the expert's figures (the bars of Phys-GT) are over the others
-    is_dagger = everything["extra"].map(lambda e: "dagger" in json.loads(e))
+    extras = everything["extra"].map(json.loads)
+    is_dagger = extras.map(lambda e: "dagger" in e)
     # joined episodes track references made of two clips, not the library's: figures of their own too
-    is_join = everything["extra"].map(lambda e: "join" in json.loads(e))
+    is_join = extras.map(lambda e: "join" in e)
     table, dagger, joins = everything[~is_dagger & ~is_join], everything[is_dagger], everything[is_join]
     clean = table[~table["noisy"]]
     by_family = defaultdict(dict)
@@ -452,7 +456,7 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
     clean_by_family = {fam: round(float(g["success"].mean()), 4) for fam, g in clean.groupby("family")}
     ok_clean = clean[clean["success"]]
     # datasets collected before retries existed have no "attempt": their only one was 0
-    attempt = table["extra"].map(lambda e: json.loads(e).get("attempt", 0))
+    attempt = extras[table.index].map(lambda e: e.get("attempt", 0))
     first = table["success"] & (attempt == 0)
     wall = run["wall_seconds_in_rollouts"]
     return {

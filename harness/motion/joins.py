@@ -88,18 +88,23 @@ def join_clips(first: MotionClip, then: MotionClip, blend: int = JOIN_BLEND) -> 
     )  # fmt: skip
 
 
-def partner(clips: list[MotionClip], clip: MotionClip, k: int, seed: int) -> MotionClip | None:
-    """The clip ``<clip>_j<k>`` joins: drawn from (seed, clip id, k), a family other than
-    ``clip``'s uniformly among those ``clips`` hold in ``clip``'s split, then one of its clips;
-    None when no other family has a clip there."""
-    by_family: dict[str, list[MotionClip]] = {}
-    for c in clips:
-        if c.split == clip.split and c.family != clip.family:
-            by_family.setdefault(c.family, []).append(c)
-    if not by_family:
-        return None
-    h = hashlib.sha256(f"{seed}|{clip.clip_id}|join|{k}".encode()).digest()
-    rng = np.random.default_rng(int.from_bytes(h[:8], "little"))
-    fams = sorted(by_family)
-    group = sorted(by_family[fams[int(rng.integers(len(fams)))]], key=lambda c: c.clip_id)
-    return group[int(rng.integers(len(group)))]
+class Partners:
+    """The clips a joined episode may take its second clip from, grouped once by split and
+    family (a collection asks for one partner per joined episode)."""
+
+    def __init__(self, clips: list[MotionClip]):
+        self.groups: dict[str, dict[str, list[MotionClip]]] = {}
+        for c in sorted(clips, key=lambda c: c.clip_id):
+            self.groups.setdefault(c.split, {}).setdefault(c.family, []).append(c)
+
+    def of(self, clip: MotionClip, k: int, seed: int) -> MotionClip | None:
+        """The clip ``<clip>_j<k>`` joins: drawn from (seed, clip id, k), a family other than
+        ``clip``'s uniformly among those of ``clip``'s split, then one of its clips; None when
+        no other family has a clip there."""
+        fams = sorted(f for f in self.groups.get(clip.split, {}) if f != clip.family)
+        if not fams:
+            return None
+        h = hashlib.sha256(f"{seed}|{clip.clip_id}|join|{k}".encode()).digest()
+        rng = np.random.default_rng(int.from_bytes(h[:8], "little"))
+        group = self.groups[clip.split][fams[int(rng.integers(len(fams)))]]
+        return group[int(rng.integers(len(group)))]

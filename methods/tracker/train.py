@@ -91,10 +91,11 @@ class Trainer:
         ids = sorted(clips)
         self.clips = [clips[c] for c in ids]
         self.train_clips = np.arange(len(ids))  # the library's rows; the planner's plans after them
-        plans = self._plans(cfg) if cfg.plans_from else []
-        ids += [c.clip_id for c in plans]
-        self.clips += plans
+        plans = self._plans(cfg) if cfg.plans_from else []  # (round, plan) pairs
+        ids += [c.clip_id for _, c in plans]
+        self.clips += [c for _, c in plans]
         self.plan_rows = np.arange(len(self.train_clips), len(ids))
+        self.plan_round = np.array([r for r, _ in plans], np.int64)  # the DAgger round of each plan row
         refs = [self._reference(i) for i in tqdm(range(len(ids)), desc="references", disable=not progress)]
         self.table = RefTable(ids, refs)
         # only the table's float32 frames are kept: the references of a round's clips are made again
@@ -128,8 +129,8 @@ class Trainer:
         self.workspace = Workspace.of_run(self.out, METHOD, cfg, key_hash, progress, provenance)
 
     # ------------------------------------------------------------------ data
-    def _plans(self, cfg: LearnedTrackerConfig) -> list:
-        """The planner's open-loop plans the DAgger rounds may track: for each round, as many
+    def _plans(self, cfg: LearnedTrackerConfig) -> list[tuple[int, object]]:
+        """(round, plan) for the planner's open-loop plans the DAgger rounds track: for each round, as many
         as its share of the round's episodes, each for a train clip drawn from the seed, with
         one of that clip's captions and its length, from the neutral pose (MotionClips
         ``plan<round>_<i>``; the same plans every time on the same machine, so a resumed
@@ -158,8 +159,8 @@ class Trainer:
                 qpos = policy.open_loop(np.tile(start, (len(batch), 1)), frames)
                 for i, c in enumerate(batch):
                     clip = self.clips[c]
-                    out.append(MotionClip.from_qpos(f"plan{r}_{lo + i}", qpos[i, : clip.num_frames],
-                                                    [caps[lo + i]], split="train", family=clip.family))  # fmt: skip
+                    out.append((r, MotionClip.from_qpos(f"plan{r}_{lo + i}", qpos[i, : clip.num_frames],
+                                                        [caps[lo + i]], split="train", family=clip.family)))  # fmt: skip
         return out
 
     def _reference(self, row: int) -> Reference:
@@ -256,7 +257,7 @@ class Trainer:
         rng = np.random.default_rng([cfg.seed, 23, round_index])
         n = min(cfg.dagger_episodes, len(self.train_clips))
         # this round's plans (``_plans``) take their share of the episodes, library clips the rest
-        plans = [int(p) for p in self.plan_rows if self.clips[p].clip_id.startswith(f"plan{round_index}_")]
+        plans = [int(p) for p in self.plan_rows[self.plan_round == round_index]]
         clips = [int(c) for c in rng.choice(self.train_clips, n - len(plans), replace=False)] + plans
         self.net.mlp.eval()
         refs = {c: self._reference(c) for c in clips}
