@@ -6,10 +6,18 @@ its parameters (every tensor of the weights it samples with) and the measured tr
 hours (``train_seconds``: the workspace's wall clock over the iterations; the cpu profile's
 trainings ran on one thread each). A row without a checkpoint (Phys-GT, the stand-still floor)
 has no budget.
+
+Measured wall clock compares only between trainings that ran under the same load, which the
+trainings of one comparison seldom do (two or three jobs on two cores, the load changing
+between resumes). So a sweep profile may name a file of per-iteration costs timed side by side
+on one machine (``rates``: results/budget/rates.json); a row's **timed hours** are then each
+stage's iterations times that stage's timed cost (``timed_hours``), and the budget ratio is
+taken between timed hours.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 
@@ -35,6 +43,41 @@ def of_checkpoint(ckpt: dict) -> dict:
         "train_hours": round(float(ckpt.get("train_seconds", 0.0)) / 3600, 2),
         "stages": stages,
     }
+
+
+def read_rates(path: str | Path) -> dict[str, list[float]]:
+    """Seconds per iteration of each row's training stages, in stage order, from a rates file:
+    ``{"runs": {NAME: {"row": ROW, "stages": {LABEL: {"iterations": N, "seconds": S}}}}}``
+    (``row`` defaults to NAME). The timings of one row (repeats) are pooled stage by stage:
+    their seconds over their iterations."""
+    path = Path(path)
+    try:
+        runs = json.loads(path.read_text())["runs"]
+    except (OSError, ValueError, KeyError) as err:
+        raise ValueError(f"{path}: not a rates file (a JSON object with 'runs'): {err}") from None
+    pooled: dict[str, list[list[float]]] = {}
+    for name, run in runs.items():
+        try:
+            stages = [(float(st["seconds"]), int(st["iterations"])) for st in run["stages"].values()]
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise ValueError(f"{path}, run {name}: each stage needs seconds and iterations ({err})") from None
+        row = run.get("row", name)
+        if row in pooled and len(pooled[row]) != len(stages):
+            raise ValueError(f"{path}, run {name}: {len(stages)} stages, another timing of {row} has "
+                             f"{len(pooled[row])}")  # fmt: skip
+        acc = pooled.setdefault(row, [[0.0, 0] for _ in stages])
+        for a, (sec, n) in zip(acc, stages, strict=True):
+            a[0] += sec
+            a[1] += n
+    return {row: [sec / n for sec, n in acc] for row, acc in pooled.items()}
+
+
+def timed_hours(stages: dict[str, int], rates: list[float]) -> float | None:
+    """Hours of a training by the timed costs: stage i's iterations (in the order the training
+    ran them) times ``rates[i]``; None when the stages and the rates do not pair up."""
+    if not stages or len(stages) != len(rates):
+        return None
+    return sum(n * r for n, r in zip(stages.values(), rates, strict=True)) / 3600
 
 
 def budget(summary: dict) -> dict | None:

@@ -90,12 +90,16 @@ def read_sweep(path: str | Path) -> Sweep:
         raise ValueError(f"{path}: two cells share a name")
     profiles = doc.get("profiles", {})
     for name, prof in profiles.items():
-        bad = sorted(set(prof) - {"config", "set", "run", "seeds", "split", "perturb", "perturb_run"})
+        bad = sorted(
+            set(prof) - {"config", "set", "run", "seeds", "split", "perturb", "perturb_run", "rates"}
+        )
         if bad:
             raise ValueError(
                 f"{path}, profile {name}: unknown key(s) {bad}; known: config, set, run, seeds, split, perturb, "
-                "perturb_run"
+                "perturb_run, rates"
             )
+        if "rates" in prof and not isinstance(prof["rates"], str):
+            raise ValueError(f"{path}, profile {name}: rates must be the path of a rates file (a string)")
         if "perturb" in prof:  # every row's falls under these pushes too (harness.rollout.perturb)
             from harness.rollout.perturb import parse_perturb
 

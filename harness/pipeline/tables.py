@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.budget import budget
+from harness.budget import budget, read_rates, timed_hours
 from harness.io import write_json_atomic, write_text_atomic
 from harness.pipeline.sweep_file import DEFAULT_PROFILE, SWEEPS_DIR
 
@@ -43,7 +43,9 @@ PUSHED = ("fall_rate_push",)
 # on another machine or another load (the pipeline's tables hash leaves their columns out)
 TIMED = ("real_time_factor",)
 # what each row's training cost (harness.budget), read from the checkpoint its run
-# rolled out; not ranked. "budget_ratio": its training hours over MIND's row's
+# rolled out; not ranked. "budget_ratio": its training hours over MIND's row's, by the timed
+# per-iteration costs where the profile names a rates file (harness.budget.timed_hours), else
+# by the measured hours
 BUDGET = {"iterations": "Iterations", "batch": "Batch", "parameters": "Parameters",
           "train_hours": "Training [h]", "budget_ratio": "Hours / MIND's"}  # fmt: skip
 # the inference options a method's paper leaves open (``SamplingOption.open``), as the row's
@@ -125,8 +127,31 @@ def _ci_over_seeds(means: list[float]) -> float:
     return float(1.96 * np.std(means) / np.sqrt(len(means))) if len(means) > 1 else 0.0
 
 
+def _rates_of(sweep, profile: str) -> dict[str, list[float]] | None:
+    """The profile's timed per-iteration costs (its ``rates`` file), or None."""
+    path = sweep.profile(profile).get("rates")
+    return read_rates(path) if path else None
+
+
+def _timed(cell, cost: dict | None, rates: dict[str, list[float]]) -> float | None:
+    """The cell's timed training hours: its rates by cell name, else by the method whose
+    checkpoint it rolls out (plan-then-track: CLoSD's planner)."""
+    from harness.methods import trained_method
+
+    if not cost or not cost.get("stages"):
+        return None
+    own = rates.get(cell.name)
+    if own is None:
+        try:
+            own = rates.get(trained_method(cell.method))
+        except ValueError:
+            own = None
+    return timed_hours(cost["stages"], own) if own else None
+
+
 def load_rows(sweep, profile: str, cells_dir: Path, keys: tuple[str, ...]) -> list[Row]:
     rows = []
+    rates = _rates_of(sweep, profile) if "budget_ratio" in keys else None
     for cell in sweep.cells:
         files = sorted((cells_dir / profile / sweep.name).glob(f"{cell.name}_seed*.json"))
         if not files:
@@ -156,6 +181,9 @@ def load_rows(sweep, profile: str, cells_dir: Path, keys: tuple[str, ...]) -> li
             else:  # mean of the seed means, interval over seeds
                 means = [g[0] for g in got]
                 values[k] = (float(np.mean(means)), _ci_over_seeds(means))
+        if rates is not None:  # not a column: what the budget ratio is taken between
+            t = _timed(cell, cost, rates)
+            values["timed_hours"] = (t, None) if t is not None else None
         hashes = {
             (s.get("evaluator", {}).get("data_hash"), s.get("sweep", {}).get("evaluator_hash"))
             for s in summaries
@@ -244,12 +272,14 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
     gt = next((r for r in rows if r.cell == "physgt"), None)
     gt_top3 = gt.values.get("top3") if gt else None
     mind = next((r for r in rows if r.cell == "mind"), None)
-    mind_hours = mind.values.get("train_hours") if mind else None
+    timed = "budget_ratio" in keys and _rates_of(sweep, profile) is not None
+    hours_key = "timed_hours" if timed else "train_hours"
+    mind_hours = mind.values.get(hours_key) if mind else None
     for r in rows:
         if "top3_ratio" in keys and r.values.get("top3") and gt_top3:
             r.values["top3_ratio"] = (r.values["top3"][0] / gt_top3[0], None)
-        if "budget_ratio" in keys and r.values.get("train_hours") and mind_hours and mind_hours[0]:
-            r.values["budget_ratio"] = (r.values["train_hours"][0] / mind_hours[0], None)
+        if "budget_ratio" in keys and r.values.get(hours_key) and mind_hours and mind_hours[0]:
+            r.values["budget_ratio"] = (r.values[hours_key][0] / mind_hours[0], None)
     titles = {**{k: f"{t} {d}" for k, (t, d) in T2M.items()}, **{k: f"{t} {d}" for k, (t, d) in PHYSICS.items()},
               "top3_ratio": "Top-3 / Phys-GT ↑", OPEN: "Open settings (val)", **BUDGET}  # fmt: skip
     directions = {
@@ -304,7 +334,11 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
               "the lowest point of the collision geometry. Jerk: third difference of body positions. "
               + ("Iterations, batch, parameters and training hours: what the rolled-out checkpoint's training cost "
                  "(its stages' iterations, its last stage's batch, the tensors it samples with, the workspace's "
-                 "measured hours; harness/budget.py); Hours / MIND's: the budget ratio. " if "iterations" in keys else "")
+                 "measured hours; harness/budget.py); Hours / MIND's: the budget ratio"
+                 + (f", by timed hours (each stage's iterations times its cost per iteration, timed side by side on "
+                    f"one machine: {sweep.profile(profile)['rates']}), since the measured hours of trainings that ran "
+                    "under different loads do not compare. " if timed else ", by the measured hours. ")
+                 if "iterations" in keys else "")
               + ("Open settings (val): the inference options each method's paper leaves open, as the row's run "
                  "used them, chosen on val by one rule for every method (configs/tuning/val.toml; results/tuning/). "
                  if OPEN in keys else "")
