@@ -272,7 +272,8 @@ def render(sweep, layout: str, profile: str, cells_dir: Path) -> dict[str, str]:
     gt = next((r for r in rows if r.cell == "physgt"), None)
     gt_top3 = gt.values.get("top3") if gt else None
     mind = next((r for r in rows if r.cell == "mind"), None)
-    timed = "budget_ratio" in keys and _rates_of(sweep, profile) is not None
+    # load_rows read the rates file and gave the rows "timed_hours"; here only whether it did
+    timed = "budget_ratio" in keys and bool(sweep.profile(profile).get("rates"))
     hours_key = "timed_hours" if timed else "train_hours"
     mind_hours = mind.values.get(hours_key) if mind else None
     for r in rows:
