@@ -194,6 +194,7 @@ def run_method(opts: RunOptions) -> dict:
 def _run_method(opts: RunOptions) -> dict:
     from evaluators.commands import run_eval
     from evaluators.evaluator import Evaluator
+    from harness.io import sha256_file
     from harness.provenance import provenance
     from harness.rollout.loop import caption_draws, rollout
     from harness.rollout.replay import log_rollout_set
@@ -218,6 +219,10 @@ def _run_method(opts: RunOptions) -> dict:
     resolved = resolve_policy(method, opts.ckpt, opts.sampling)
     policy, ckpt_path = resolved.policy, resolved.checkpoint
     ev = Evaluator.load(ev_dir)
+    # the files rolled out, by content, taken before the rollouts: what `harness sweep --reuse
+    # OUT` checks before adopting this run as a sweep job's (harness/pipeline/sweep_reuse.py)
+    inputs = {"checkpoint": sha256_file(ckpt_path)[:16] if ckpt_path else None,
+              "evaluator": sha256_file(ev_dir / "evaluator.pt")[:16]}  # fmt: skip
     reference = None
     if opts.split == "val":
         items, reference = val_items(ev, opts.data)
@@ -270,6 +275,7 @@ def _run_method(opts: RunOptions) -> dict:
     summary["simulated_seconds"] = sum(len(r.states) for r in rolls) / 30.0
     summary["wall_seconds"] = time.perf_counter() - t0
     summary["provenance"] = prov
+    summary["inputs"] = inputs
     if push is not None:
         summary["perturb"] = {**push.to_dict(), "pushes": sum(len(r.pushes or []) for r in rolls)}
     write_json_atomic(out_dir / "summary.json", summary)

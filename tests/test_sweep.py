@@ -3,7 +3,9 @@ latent and comparison sweeps trained and rolled out (a cell shared by two sweeps
 once, a second call all cached), then every table and the latent figure from the summaries."""
 
 import json
+import os
 import shutil
+from datetime import datetime
 
 import pytest
 
@@ -221,6 +223,69 @@ def test_reuse_adopts_a_finished_plain_training_of_a_cells_config(ready, tmp_pat
     with pytest.raises(SystemExit):
         main(["sweep", "comparison", *args, "--reuse", str(tmp_path / "nothing"), "--dry-run"])
     assert "nor a finished `harness train --out` one" in capsys.readouterr().err
+
+
+def test_reuse_adopts_a_finished_plain_run_of_the_job_it_would_make(ready, tmp_path, capsys):
+    """A rollout made by `harness run --out DIR` (the budget rows' test runs) is adopted for the
+    run job that would make it: the same options and protocol, the same checkpoint by content
+    and the sweep's evaluator; one at another seed, of another checkpoint or made with another
+    evaluator file is not."""
+    jobs = plan(read_sweep("comparison"), "smoke", ready / "physgt", ready / "evaluator", tmp_path / "cache",
+                only=["pdp"])  # fmt: skip
+    train = next(j for j in jobs if j.kind == "train")
+    run = next(j for j in jobs if j.kind == "run")
+    plain, other = tmp_path / "plain_pdp", tmp_path / "plain_pdp_seed1"
+    for out, extra in ((plain, []), (other, ["--set", "seed=1"])):
+        argv = [*train.argv, *extra, "--quiet"]
+        argv[argv.index("--out") + 1] = str(out)
+        assert main(argv) == 0
+
+    def rolled(out, ckpt, *extra):
+        argv = [*run.argv, *extra, "--quiet"]
+        argv[argv.index("--ckpt") + 1] = str(ckpt / "model.pt")
+        argv[argv.index("--out") + 1] = str(out)
+        assert main(argv) == 0
+        return out
+
+    same = rolled(tmp_path / "run_same", plain)
+    assert json.loads((same / "summary.json").read_text())["inputs"]["checkpoint"]
+    seeded = rolled(tmp_path / "run_seed3", plain, "--seed", "3")
+    of_other = rolled(tmp_path / "run_other", other)
+    args = ["--profile", "smoke", "--data", str(ready / "physgt"), "--evaluator", str(ready / "evaluator"),
+            "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "tables"), "--quiet", "--only", "pdp"]  # fmt: skip
+    capsys.readouterr()
+    reuse = ["--reuse", str(plain), "--reuse", str(seeded), "--reuse", str(of_other)]
+    assert main(["sweep", "comparison", *args, *reuse, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert f"pdp seed 0 train: adopt {plain}" in out and "pdp seed 0 run: to do" in out
+    assert main(["sweep", "comparison", *args, *reuse, "--reuse", str(same), "--dry-run"]) == 0
+    assert f"pdp seed 0 run: adopt {same}" in capsys.readouterr().out
+    # the same run judged by an evaluator file that differs from the sweep's: not adopted
+    summary = json.loads((same / "summary.json").read_text())
+    moved = tmp_path / "run_other_evaluator"
+    shutil.copytree(same, moved)
+    (moved / "summary.json").write_text(
+        json.dumps({**summary, "inputs": {**summary["inputs"], "evaluator": "0" * 16}})
+    )
+    assert (
+        main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(moved), "--dry-run"]) == 0
+    )
+    assert "pdp seed 0 run: to do" in capsys.readouterr().out
+    # a run recorded before runs kept their inputs' hashes: matched by the files at its paths,
+    # only while they are unchanged since it began
+    old = tmp_path / "run_before_inputs"
+    shutil.copytree(same, old)
+    (old / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if k != "inputs"}))
+    assert main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(old), "--dry-run"]) == 0
+    assert f"pdp seed 0 run: adopt {old}" in capsys.readouterr().out
+    t = datetime.fromisoformat(summary["provenance"]["created_utc"]).timestamp() + 60
+    os.utime(plain / "model.pt", (t, t))  # touched after the run began
+    assert main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(old), "--dry-run"]) == 0
+    assert "pdp seed 0 run: to do" in capsys.readouterr().out
+    assert main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(same)]) == 0
+    assert json.loads((run.out / "sweep_key.json").read_text())["adopted_from"] == str(same)
+    cell = json.loads((tmp_path / "tables" / "smoke" / "comparison" / "pdp_seed0.json").read_text())
+    assert cell["sweep"]["adopted_from"] == str(same) and cell["rollouts"] == summary["rollouts"]
 
 
 def test_a_dry_run_before_the_pipeline_lists_every_job_and_what_makes_its_inputs(tmp_path, capsys):

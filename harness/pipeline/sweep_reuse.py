@@ -13,9 +13,22 @@ when, and only when, it is what the job would make:
 
 ``--reuse`` also takes a finished training made outside any pipeline (``harness train --out
 DIR``: ``model.pt`` and ``summary.json`` there, no ``last.pt`` left): it is adopted for the
-training job whose resolved config and data hash its final checkpoint holds, and the job's
-runs are then run as usual (a plain training has no runs to adopt). ``--reuse`` may be given
-several times; the sources are asked in order.
+training job whose resolved config and data hash its final checkpoint holds. And it takes a
+finished rollout made outside any pipeline (``harness run --out DIR``: ``summary.json`` and
+``rollouts.parquet``): adopted for the run (or push) job that would make it, when
+
+- its command's options and protocol are the job's (the method, sampling options, seed,
+  split, replications, pushes: everything but the paths),
+- the checkpoint it rolled out is, by content, the one the job would roll out (the adopted or
+  cached training's) and its evaluator is the sweep's, by the hashes the run recorded before
+  rolling out (``inputs``); a run made before runs recorded them is matched by the files at
+  its recorded paths, only if they are unchanged since it began (not modified after its
+  start time) and hash the same,
+- its evaluator was trained on the sweep's data.
+
+Its provenance (code version included) goes into the cell summary as it was recorded.
+
+``--reuse`` may be given several times; the sources are asked in order.
 
 Anything else is run as usual. An adopted entry is a copy of the stage's directory (hard
 links where the file system allows) whose ``sweep_key.json`` says where it came from; the
@@ -155,15 +168,84 @@ class Trained:
                                                     "adopted_from": str(self.path)})  # fmt: skip
 
 
-class Sources:
-    """Every ``--reuse`` source, asked in order: a reproduce output (``Reuse``) or a finished
-    training (``Trained``). A name is (source index, the source's own name)."""
+class Rolled:
+    """A finished rollout made outside a pipeline (``harness run --out DIR``)."""
 
-    def __init__(self, paths: str | Path | list):
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.summary = json.loads((self.path / "summary.json").read_text())
+
+    def training(self, method: str, config: dict, data_hash: str) -> None:
+        return None
+
+    def run(self, trained, argv: list[str], evaluator_hash: str) -> None:
+        return None  # asked through ``rolled``, by content
+
+    def rolled(self, argv: list[str], ckpt: Path | None, evaluator_hash: str, data_hash: str) -> str | None:
+        """This run, if it is what job ``argv`` would make with checkpoint ``ckpt`` (None: the
+        job rolls out no checkpoint)."""
+        from datetime import datetime
+
         from harness.pipeline import reproduce as rp
 
+        s = self.summary
+        prov = s.get("provenance") or {}
+        mine = prov.get("argv") or []
+        if not mine or mine[0] != "run":
+            return None
+        if (s.get("evaluator") or {}).get("data_hash") != data_hash:
+            return None
+        if rp.run_config(list(mine)) != rp.run_config(list(argv)):
+            return None
+        began = datetime.fromisoformat(prov["created_utc"]).timestamp()
+        inputs = s.get("inputs")
+
+        def same(recorded: str | None, field: str, want: str) -> bool:
+            if inputs is not None:
+                return inputs.get(field) == want
+            path = Path(recorded) if recorded else None  # relative to where the run ran, as recorded
+            return bool(
+                path and path.is_file() and path.stat().st_mtime <= began and sha256_file(path)[:16] == want
+            )
+
+        if ckpt is None:
+            if s.get("checkpoint") is not None:
+                return None
+        elif not ckpt.is_file() or not same(s.get("checkpoint"), "checkpoint", sha256_file(ckpt)[:16]):
+            return None
+        ev_dir = (s.get("evaluator") or {}).get("dir")
+        if not same(str(Path(ev_dir) / "evaluator.pt") if ev_dir else None, "evaluator", evaluator_hash):
+            return None
+        return str(self.path)
+
+    def source(self, name: str) -> Path:
+        return self.path
+
+    def adopt(self, name: str, dest: Path, key: str, argv: list[str]) -> None:
+        _copy_tree(self.path, dest)
+        write_json_atomic(dest / "sweep_key.json", {"key": key, "argv": list(argv), "finished": True,
+                                                    "adopted_from": str(self.path)})  # fmt: skip
+
+
+def _source(path: str | Path):
+    from harness.pipeline import reproduce as rp
+
+    path = Path(path)
+    if (path / rp.RECORD).is_file():
+        return Reuse(path)
+    if (path / "rollouts.parquet").is_file() and (path / "summary.json").is_file():
+        return Rolled(path)
+    return Trained(path)
+
+
+class Sources:
+    """Every ``--reuse`` source, asked in order: a reproduce output (``Reuse``), a finished
+    training (``Trained``) or a finished rollout (``Rolled``). A name is (source index, the
+    source's own name)."""
+
+    def __init__(self, paths: str | Path | list):
         paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
-        self.items = [Reuse(p) if (Path(p) / rp.RECORD).is_file() else Trained(p) for p in paths]
+        self.items = [_source(p) for p in paths]
 
     def training(self, method: str, config: dict, data_hash: str) -> tuple | None:
         for i, src in enumerate(self.items):
@@ -183,6 +265,14 @@ class Sources:
                 return (i, found)
         return None
 
+    def rolled(self, argv: list[str], ckpt: Path | None, evaluator_hash: str, data_hash: str) -> tuple | None:
+        for i, src in enumerate(self.items):
+            if isinstance(src, Rolled):
+                name = src.rolled(argv, ckpt, evaluator_hash, data_hash)
+                if name:
+                    return (i, name)
+        return None
+
     def source(self, name: tuple) -> Path:
         return self.items[name[0]].source(name[1])
 
@@ -196,6 +286,7 @@ def adoptable(jobs: list, reuse, configs: dict[str, dict], data_hash: str, evalu
     order: a run after its training) that ``reuse`` (``Sources``) holds and that is not
     ``done`` already; ``configs`` maps a training job's key to its resolved config."""
     stage_of: dict = {}  # a training's cache entry -> what it was adopted from
+    held_in: dict = {}  # a training's cache entry -> where its checkpoint is once adopted or cached
     found: dict = {}
     for job in jobs:
         if job.kind == "train":
@@ -203,15 +294,23 @@ def adoptable(jobs: list, reuse, configs: dict[str, dict], data_hash: str, evalu
                 held = json.loads((job.out / "sweep_key.json").read_text()).get("adopted_stage")
                 if held:
                     stage_of[job.out] = held
+                held_in[job.out] = job.out
                 continue
             name = reuse.training(job.argv[2], configs[job.key], data_hash)
             if name:
                 found[job.key] = stage_of[job.out] = name
-        elif job.kind == "run" and "--ckpt" in job.argv:  # a reference row (stand) has no training to adopt
-            trained = stage_of.get(Path(job.argv[job.argv.index("--ckpt") + 1]).parent)
-            if trained is None or done(job):
-                continue
-            name = reuse.run(trained, list(job.argv), evaluator_hash)
+                held_in[job.out] = reuse.source(name)
+        elif job.kind in ("run", "push") and not done(job):
+            name, ckpt = None, None
+            if "--ckpt" in job.argv:
+                given = Path(job.argv[job.argv.index("--ckpt") + 1])
+                trained = stage_of.get(given.parent)
+                if trained is not None and job.kind == "run":
+                    name = reuse.run(trained, list(job.argv), evaluator_hash)
+                if given.parent not in held_in:
+                    continue  # its training is still to run: nothing can have rolled it out
+                ckpt = held_in[given.parent] / given.name
+            name = name or reuse.rolled(list(job.argv), ckpt, evaluator_hash, data_hash)
             if name:
                 found[job.key] = name
     return found
