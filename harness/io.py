@@ -67,6 +67,17 @@ def sha256_file(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
+def sha256_path(path: str | os.PathLike) -> str:
+    """Hex sha256 of a file's bytes, or of a directory's files (each one's path below it and
+    its sha256, in sorted order): a checkpoint may be either."""
+    path = Path(path)
+    if not path.is_dir():
+        return sha256_file(path)
+    files = sorted(p for p in path.rglob("*") if p.is_file())
+    listing = [[p.relative_to(path).as_posix(), sha256_file(p)] for p in files]
+    return hashlib.sha256(json.dumps(listing).encode()).hexdigest()
+
+
 def frame_arrays(
     label: str, source, spec: dict[str, tuple], error: type[Exception] = ValueError
 ) -> dict[str, np.ndarray]:

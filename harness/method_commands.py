@@ -194,7 +194,7 @@ def run_method(opts: RunOptions) -> dict:
 def _run_method(opts: RunOptions) -> dict:
     from evaluators.commands import run_eval
     from evaluators.evaluator import Evaluator
-    from harness.io import sha256_file
+    from harness.io import sha256_file, sha256_path
     from harness.provenance import provenance
     from harness.rollout.loop import caption_draws, rollout
     from harness.rollout.replay import log_rollout_set
@@ -221,7 +221,7 @@ def _run_method(opts: RunOptions) -> dict:
     ev = Evaluator.load(ev_dir)
     # the files rolled out, by content, taken before the rollouts: what `harness sweep --reuse
     # OUT` checks before adopting this run as a sweep job's (harness/pipeline/sweep_reuse.py)
-    inputs = {"checkpoint": sha256_file(ckpt_path)[:16] if ckpt_path else None,
+    inputs = {"checkpoint": sha256_path(ckpt_path)[:16] if ckpt_path else None,
               "evaluator": sha256_file(ev_dir / "evaluator.pt")[:16]}  # fmt: skip
     reference = None
     if opts.split == "val":

@@ -43,7 +43,7 @@ import shlex
 import shutil
 from pathlib import Path
 
-from harness.io import sha256_file, write_json_atomic
+from harness.io import sha256_file, sha256_path, write_json_atomic
 
 
 def _plain(value):
@@ -203,7 +203,9 @@ class Rolled:
         def same(recorded: str | None, field: str, want: str) -> bool:
             if inputs is not None:
                 return inputs.get(field) == want
-            path = Path(recorded) if recorded else None  # relative to where the run ran, as recorded
+            # relative to where the run ran, as recorded; a file only (a directory's mtime does not
+            # follow its files)
+            path = Path(recorded) if recorded else None
             return bool(
                 path and path.is_file() and path.stat().st_mtime <= began and sha256_file(path)[:16] == want
             )
@@ -211,7 +213,7 @@ class Rolled:
         if ckpt is None:
             if s.get("checkpoint") is not None:
                 return None
-        elif not ckpt.is_file() or not same(s.get("checkpoint"), "checkpoint", sha256_file(ckpt)[:16]):
+        elif not ckpt.exists() or not same(s.get("checkpoint"), "checkpoint", sha256_path(ckpt)[:16]):
             return None
         ev_dir = (s.get("evaluator") or {}).get("dir")
         if not same(str(Path(ev_dir) / "evaluator.pt") if ev_dir else None, "evaluator", evaluator_hash):
