@@ -85,6 +85,11 @@ class CollectConfig:
     #: re-anchored where it ended, clean; 0: none (a collection as before them)
     joins: int = 0
     join_blend: int = 15
+    #: more noisy episodes per train clip, ``<clip>_n<k>``, under their own noise std: recovery
+    #: data where the expert still holds a larger noise, while the val and test episodes (what
+    #: every method is judged on) stay those of ``noise_std``; 0: none (a collection as before)
+    noisy_train: int = 0
+    noise_train_std: float = 0.0
 
     def attempts(self, configs: int) -> int:
         return self.max_attempts or configs
@@ -103,23 +108,33 @@ class CollectConfig:
                 del out[key]
         if not self.joins:  # a collection without joins keeps its config (and its job) as before them
             del out["joins"], out["join_blend"]
+        if not self.noisy_train:  # likewise without the train split's noisier episodes
+            del out["noisy_train"], out["noise_train_std"]
         return out
 
 
 def episode_plan(clip: MotionClip, cfg: CollectConfig) -> list[tuple[str, bool, bool]]:
     """(episode id, noisy, dagger) of every episode of ``clip``: ``<clip>_0`` clean,
     ``<clip>_1..K`` noisy, and for a train clip ``<clip>_d1..D`` DAgger episodes, one per
-    checkpoint in ``cfg.dagger_checkpoints``."""
+    checkpoint in ``cfg.dagger_checkpoints``, ``<clip>_j<k>`` joined ones and ``<clip>_n<k>``
+    noisy ones under ``cfg.noise_train_std``."""
     plan = [(f"{clip.clip_id}_{k}", k > 0, False) for k in range(cfg.noisy + 1)]
     if clip.split == "train":
         plan += [(f"{clip.clip_id}_d{j}", True, True) for j in range(1, len(cfg.dagger_checkpoints) + 1)]
         plan += [(f"{clip.clip_id}_j{k}", False, False) for k in range(1, cfg.joins + 1)]
+        plan += [(f"{clip.clip_id}_n{k}", True, False) for k in range(1, cfg.noisy_train + 1)]
     return plan
 
 
 def join_index(episode_id: str) -> int | None:
     """k of a joined episode ``<clip>_j<k>``; None for any other episode."""
     head, sep, k = episode_id.rpartition("_j")
+    return int(k) if sep and head and k.isdigit() else None
+
+
+def noise_train_index(episode_id: str) -> int | None:
+    """k of a train-only noisy episode ``<clip>_n<k>``; None for any other episode."""
+    head, sep, k = episode_id.rpartition("_n")
     return int(k) if sep and head and k.isdigit() else None
 
 
@@ -192,12 +207,10 @@ class Tracker:
         ref = Reference.from_clip(clip, env.model, self.kin)
         n = ref.num_frames - 1
         seed = _noise_seed(cfg, episode_id)
+        train_noise = noise_train_index(episode_id)
+        std = cfg.noise_train_std if train_noise is not None else cfg.noise_std
         # drawn at once, the same numbers the per-step draws of earlier versions gave
-        noise = (
-            cfg.noise_std * np.random.default_rng(seed).standard_normal((n, 69))
-            if noisy and not dagger
-            else None
-        )
+        noise = std * np.random.default_rng(seed).standard_normal((n, 69)) if noisy and not dagger else None
         driver = None
         if dagger:
             j = dagger_round(episode_id)
@@ -275,7 +288,7 @@ class Tracker:
                 success = True  # every kept row was tracked within the failure distance
         ep = Episode(
             episode_id=episode_id, clip_id=clip.clip_id, split=clip.split, family=clip.family,
-            captions=list(clip.captions), noisy=noisy, noise_std=cfg.noise_std if noise is not None else 0.0,
+            captions=list(clip.captions), noisy=noisy, noise_std=std if noise is not None else 0.0,
             success=success, gmpjpe_mm=float(np.mean(errors) * 1000) if errors else 0.0,
             max_error_mm=float(np.max(errors) * 1000) if errors else 0.0, seconds=len(errors) / clip.fps,
             states=np.asarray(states[:m], dtype=np.float32), actions=np.asarray(actions[:m], dtype=np.float32),
@@ -289,6 +302,8 @@ class Tracker:
             ep.extra["schedule"] = schedule
         if "join" in clip.params:  # where the second clip's part starts, and its words
             ep.extra["join"] = clip.params["join"]
+        if train_noise is not None:
+            ep.extra["noise_train"] = train_noise
         if driver is not None:
             ep.extra["dagger"] = {"policy_frames": driver.frames_driven(len(errors))}
             if failed_at is not None:
@@ -448,7 +463,10 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
     is_dagger = extras.map(lambda e: "dagger" in e)
     # joined episodes track references made of two clips, not the library's: figures of their own too
     is_join = extras.map(lambda e: "join" in e)
-    table, dagger, joins = everything[~is_dagger & ~is_join], everything[is_dagger], everything[is_join]
+    # and the train split's noisier episodes, under another noise than the Phys-GT bars'
+    is_noise = extras.map(lambda e: "noise_train" in e)
+    table = everything[~is_dagger & ~is_join & ~is_noise]
+    dagger, joins, noised = everything[is_dagger], everything[is_join], everything[is_noise]
     clean = table[~table["noisy"]]
     by_family = defaultdict(dict)
     for fam, grp in table.groupby("family"):
@@ -484,6 +502,7 @@ def summarise(data, run: dict, seconds: float, workers: int) -> dict:
         "new_episodes_this_run": run["new_episodes"],
         **(_dagger_figures(dagger) if len(dagger) else {}),
         **(_join_figures(joins) if len(joins) else {}),
+        **(_noise_train_figures(noised, extras[noised.index]) if len(noised) else {}),
         "max_external_force": run["max_external_force"],
         "wall_seconds": round(seconds, 1),
         "workers": workers,
@@ -526,5 +545,22 @@ def _join_figures(joins) -> dict:
         "join_success_rate": round(float(joins["success"].mean()), 4),
         "join_success_rate_by_second_family": {
             fam: round(float(g["success"].mean()), 4) for fam, g in sorted(joins.groupby(pair))
+        },
+    }
+
+
+def _noise_train_figures(noised, extras) -> dict:
+    """The train split's noisier episodes: how many the expert tracked to the end under that
+    noise, on the first attempt and after its search (the size rule reads these)."""
+    attempt = extras.map(lambda e: e.get("attempt", 0))
+    return {
+        "noise_train_episodes": int(len(noised)),
+        "noise_train_std": float(noised["noise_std"].iloc[0]),
+        "noise_train_success_rate": round(float(noised["success"].mean()), 4),
+        "noise_train_first_attempt_success_rate": round(
+            float((noised["success"] & (attempt == 0)).mean()), 4
+        ),
+        "noise_train_success_rate_by_family": {
+            fam: round(float(g["success"].mean()), 4) for fam, g in sorted(noised.groupby("family"))
         },
     }

@@ -77,6 +77,8 @@ class CollectOptions:
     dagger_keep_prefix: int = 0
     joins: int = 0
     join_blend: int = 15
+    noisy_train: int = 0
+    noise_train_std: float = 0.0
     base: str | None = None
     executor: str = "local"  # where the episodes are rolled out (harness.executors); the data is the same
     ray_address: str | None = None
@@ -97,7 +99,8 @@ class CollectOptions:
             max_attempts=args.max_attempts, dagger_checkpoints=tuple(args.dagger_ckpt or ()),
             dagger_method=args.dagger_method, dagger_share=args.dagger_share, dagger_segment=args.dagger_segment,
             dagger_max_attempts=args.dagger_attempts, dagger_keep_prefix=args.dagger_keep_prefix, joins=args.joins,
-            join_blend=args.join_blend, base=args.base,
+            join_blend=args.join_blend, noisy_train=args.noisy_train, noise_train_std=args.noise_train_std,
+            base=args.base,
             executor=args.executor, ray_address=args.ray_address,
         )  # fmt: skip
 
@@ -125,6 +128,16 @@ def resolve_config(opts: CollectOptions) -> CollectConfig:
         raise ValueError(f"--joins must be >= 0, got {opts.joins}")
     if opts.join_blend < 0:
         raise ValueError(f"--join-blend must be >= 0, got {opts.join_blend}")
+    if opts.noisy_train < 0:
+        raise ValueError(f"--noisy-train must be >= 0, got {opts.noisy_train}")
+    if opts.noisy_train and opts.noise_train_std <= 0:
+        raise ValueError(
+            f"--noisy-train {opts.noisy_train} needs --noise-train-std > 0, got {opts.noise_train_std}"
+        )
+    if not opts.noisy_train and opts.noise_train_std:
+        raise ValueError(
+            f"--noise-train-std {opts.noise_train_std} without --noisy-train K: no episode uses it"
+        )
     model = build_model()
     load_expert(opts.expert, model, opts.expert_config)  # fail early on a bad name or config
     if retries is None:
@@ -151,6 +164,8 @@ def resolve_config(opts: CollectOptions) -> CollectConfig:
         **dagger_fields,
         joins=int(opts.joins),
         join_blend=int(opts.join_blend),
+        noisy_train=int(opts.noisy_train),
+        noise_train_std=float(opts.noise_train_std) if opts.noisy_train else 0.0,
     )
 
 
@@ -232,7 +247,8 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
     the same motion library, the same collect config without the DAgger fields, and DAgger
     checkpoints (by hash) and settings that are a prefix of this job's. Joined episodes
     (``--joins``) are added the same way to a base that has none: the base's episodes are
-    this job's, the ``_j<k>`` ones are collected."""
+    this job's, the ``_j<k>`` ones are collected; and so are the train split's noisier
+    episodes (``--noisy-train``, ``_n<k>``) to a base that has none."""
     import os
     import shutil
 
@@ -261,6 +277,8 @@ def link_base(base: str | Path, out: Path, job: dict, planned: list[str]) -> tup
         mine = {k: v for k, v in mine.items() if not k.startswith("dagger")}
     if "joins" not in theirs:  # a base without joined episodes: this job adds them
         mine = {k: v for k, v in mine.items() if k not in ("joins", "join_blend")}
+    if "noisy_train" not in theirs:  # nor the train split's noisier ones: this job adds them
+        mine = {k: v for k, v in mine.items() if k not in ("noisy_train", "noise_train_std")}
     diff = sorted(k for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k))
     if diff:
         raise ValueError(f"--base {base}: another collect config ({', '.join(diff)} differ)")
@@ -415,6 +433,18 @@ def add_parser(sub) -> None:
         default=15,
         metavar="FRAMES",
         help="frames of the pose transition between a joined episode's two clips (default 15)",
+    )
+    col.add_argument(
+        "--noisy-train", type=int, default=0, metavar="K",
+        help="K more noisy episodes per train clip, <clip>_n<k>, under --noise-train-std (recovery data under a "
+        "larger noise; the val and test episodes stay those of --noise-std; docs/expert.md); default 0",
+    )  # fmt: skip
+    col.add_argument(
+        "--noise-train-std",
+        type=float,
+        default=0.0,
+        metavar="RAD",
+        help="action noise std of the --noisy-train episodes (rad)",
     )
     col.add_argument(
         "--executor", choices=("local", "ray"), default="local",
