@@ -132,7 +132,21 @@ class Reuse:
                                                     "adopted_from": str(src), "adopted_stage": name})  # fmt: skip
 
 
-class Trained:
+class _Plain:
+    """A source that is one directory made outside a pipeline: adopted as a copy of it."""
+
+    path: Path
+
+    def source(self, name: str) -> Path:
+        return self.path
+
+    def adopt(self, name: str, dest: Path, key: str, argv: list[str]) -> None:
+        _copy_tree(self.path, dest)
+        write_json_atomic(dest / "sweep_key.json", {"key": key, "argv": list(argv), "finished": True,
+                                                    "adopted_from": str(self.path)})  # fmt: skip
+
+
+class Trained(_Plain):
     """A finished training made outside a pipeline (``harness train --out DIR``)."""
 
     def __init__(self, path: str | Path):
@@ -159,16 +173,8 @@ class Trained:
     def run(self, trained: str, argv: list[str], evaluator_hash: str) -> None:
         return None  # a plain training's checkpoint was rolled out by nothing this sweep can check
 
-    def source(self, name: str) -> Path:
-        return self.path
 
-    def adopt(self, name: str, dest: Path, key: str, argv: list[str]) -> None:
-        _copy_tree(self.path, dest)
-        write_json_atomic(dest / "sweep_key.json", {"key": key, "argv": list(argv), "finished": True,
-                                                    "adopted_from": str(self.path)})  # fmt: skip
-
-
-class Rolled:
+class Rolled(_Plain):
     """A finished rollout made outside a pipeline (``harness run --out DIR``)."""
 
     def __init__(self, path: str | Path):
@@ -181,9 +187,11 @@ class Rolled:
     def run(self, trained, argv: list[str], evaluator_hash: str) -> None:
         return None  # asked through ``rolled``, by content
 
-    def rolled(self, argv: list[str], ckpt: Path | None, evaluator_hash: str, data_hash: str) -> str | None:
-        """This run, if it is what job ``argv`` would make with checkpoint ``ckpt`` (None: the
-        job rolls out no checkpoint)."""
+    def rolled(
+        self, argv: list[str], ckpt_hash: str | None, evaluator_hash: str, data_hash: str
+    ) -> str | None:
+        """This run, if it is what job ``argv`` would make with the checkpoint of this content
+        hash (None: the job rolls out no checkpoint)."""
         from datetime import datetime
 
         from harness.pipeline import reproduce as rp
@@ -210,23 +218,15 @@ class Rolled:
                 path and path.is_file() and path.stat().st_mtime <= began and sha256_file(path)[:16] == want
             )
 
-        if ckpt is None:
+        if ckpt_hash is None:
             if s.get("checkpoint") is not None:
                 return None
-        elif not ckpt.exists() or not same(s.get("checkpoint"), "checkpoint", sha256_path(ckpt)[:16]):
+        elif not same(s.get("checkpoint"), "checkpoint", ckpt_hash):
             return None
         ev_dir = (s.get("evaluator") or {}).get("dir")
         if not same(str(Path(ev_dir) / "evaluator.pt") if ev_dir else None, "evaluator", evaluator_hash):
             return None
         return str(self.path)
-
-    def source(self, name: str) -> Path:
-        return self.path
-
-    def adopt(self, name: str, dest: Path, key: str, argv: list[str]) -> None:
-        _copy_tree(self.path, dest)
-        write_json_atomic(dest / "sweep_key.json", {"key": key, "argv": list(argv), "finished": True,
-                                                    "adopted_from": str(self.path)})  # fmt: skip
 
 
 def _source(path: str | Path):
@@ -268,9 +268,13 @@ class Sources:
         return None
 
     def rolled(self, argv: list[str], ckpt: Path | None, evaluator_hash: str, data_hash: str) -> tuple | None:
+        """The plain run that is job ``argv`` with checkpoint ``ckpt`` (None: none rolled out)."""
+        if ckpt is not None and not ckpt.exists():
+            return None
+        ckpt_hash = sha256_path(ckpt)[:16] if ckpt is not None else None
         for i, src in enumerate(self.items):
             if isinstance(src, Rolled):
-                name = src.rolled(argv, ckpt, evaluator_hash, data_hash)
+                name = src.rolled(argv, ckpt_hash, evaluator_hash, data_hash)
                 if name:
                     return (i, name)
         return None
