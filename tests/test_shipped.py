@@ -58,12 +58,17 @@ def test_shipped_checkpoint_is_its_cpu_config(method):
     from harness.methods import load_method
     from harness.resolve import config_path
 
+    config_class = load_method(method).config_class
     trained = json.loads((SHIPPED / method / "cpu" / "summary.json").read_text())["config"]
-    cfg = load(load_method(method).config_class, config_path(method, "cpu"), {})
+    cfg = load(config_class, config_path(method, "cpu"), {})
+
     # to_dict: a config's own key, which leaves out fields added since at the defaults that train
-    # what was trained before them (MINDConfig's caption options)
-    resolved = cfg.to_dict() if hasattr(cfg, "to_dict") else asdict(cfg)
-    assert trained == json.loads(json.dumps(resolved))  # through JSON, as the summary was written
+    # what was trained before them (MINDConfig's caption options); a summary written after they
+    # were added records them, so both sides go through it
+    def key(c):
+        return json.loads(json.dumps(c.to_dict() if hasattr(c, "to_dict") else asdict(c)))  # as written
+
+    assert key(config_class(**trained)) == key(cfg)
 
 
 def test_shipped_table_cells_are_the_shipped_evaluator_on_the_default_collection():
