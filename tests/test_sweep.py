@@ -326,3 +326,16 @@ def test_every_sweep_file_plans_and_the_val_choice_sweeps_share_their_first_trai
         firsts.add(next(j.key for j in jobs if j.kind == "train" and j.cell.name == sweep.cells[0].name))
         assert len({j.key for j in jobs if j.kind == "train"}) == len(sweep.cells)  # each flip trains
     assert len(firsts) == 1
+
+
+@pytest.mark.parametrize("name", ["mind_choices_adit", "mind_words_adit", "mind_falls_adit"])
+def test_the_rebased_sweeps_judge_their_flips_against_the_adopted_one(tmp_path, name):
+    """Every cell of a rebased sweep carries the adopted flip (state_adaln = false), and its
+    first cell is the same training and val run as mind_choices' no_state_adaln, so the cache
+    holds it once."""
+    args = ("cpu", tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
+    sweep = read_sweep(name)
+    assert sweep.cells[0].name == "adit" and all(c.sets.get("state_adaln") is False for c in sweep.cells)
+    adopted = {j.kind: j.key for j in plan(read_sweep("mind_choices"), *args, only=["no_state_adaln"])}
+    first = {j.kind: j.key for j in plan(sweep, *args, only=["adit"])}
+    assert first == adopted
