@@ -339,3 +339,34 @@ def test_the_rebased_sweeps_judge_their_flips_against_the_adopted_one(tmp_path, 
     adopted = {j.kind: j.key for j in plan(read_sweep("mind_choices"), *args, only=["no_state_adaln"])}
     first = {j.kind: j.key for j in plan(sweep, *args, only=["adit"])}
     assert first == adopted
+
+
+def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_on_the_sweeps(tmp_path):
+    """A cell's ``data`` (a DAgger round, noisier train episodes: a collection beside the sweep's
+    --data made with --base of it) is what its training and its val run read, under its own
+    hash; one not based on the sweep's data is refused, naming the cell; two cells whose data
+    does not exist yet do not share a key."""
+    base = make_dataset(tmp_path / "physgt")
+    more = make_dataset(tmp_path / "physgt_d1", seed=1)
+    assert more.data_hash != base.data_hash
+    manifest = tmp_path / "physgt_d1" / "manifest.json"
+    doc = json.loads(manifest.read_text())
+    manifest.write_text(json.dumps({**doc, "base": {"path": str(tmp_path / "physgt"), "data_hash": base.data_hash}}))
+    args = ("smoke", tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
+    jobs = {(j.cell.name, j.kind): j for j in plan(read_sweep("mind_falls"), *args, only=["shipped", "dagger"])}
+    for kind in ("train", "run"):
+        argv = jobs[("dagger", kind)].argv
+        assert argv[argv.index("--data") + 1] == str(tmp_path / "physgt_d1")
+        assert jobs[("dagger", kind)].data_hash == more.data_hash
+        assert jobs[("dagger", kind)].key != jobs[("shipped", kind)].key
+    argv = jobs[("shipped", "train")].argv
+    assert argv[argv.index("--data") + 1] == str(tmp_path / "physgt")
+    manifest.write_text(json.dumps({**doc, "base": {"data_hash": "0123456789abcdef"}}))
+    with pytest.raises(ValueError, match=r"cell dagger: .*physgt_d1 was not collected with --base"):
+        plan(read_sweep("mind_falls"), *args, only=["dagger"])
+    absent = [j for j in plan(read_sweep("mind_falls_adit"), *args, only=["noise", "dagger"]) if j.kind == "train"]
+    assert len(absent) == 2 and all(j.data_hash.startswith("missing ") for j in absent)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[cells]]\nname = "a"\nmethod = "mind"\ndata = "runs/physgt_d1"\n')
+    with pytest.raises(ValueError, match="cell a: data must be the name of a directory beside"):
+        read_sweep(bad)

@@ -62,6 +62,7 @@ class Job:
     key: str
     argv: tuple[str, ...]
     out: Path
+    data_hash: str = ""  # the collection a training or run reads, by its hash
 
 
 def _motions_of(data: Path) -> list[str]:
@@ -79,14 +80,11 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
          only: list[str] | None = None) -> list[Job]:  # fmt: skip
     """Every job of the sweep, configs resolved and validated first (a bad cell fails the
     whole sweep before anything runs)."""
-    from harness.data.episodes import load_dataset
     from harness.methods import available_methods, needs_checkpoint, trained_method
 
     prof = sweep.profile(profile)
     seeds = seeds or list(prof.get("seeds", [0]))
-    # a dry run lists the jobs before their inputs exist (``missing_inputs``); their keys then
-    # hold a placeholder, and nothing is cached under such a key
-    data_hash = load_dataset(data).data_hash if (data / "manifest.json").is_file() else "missing"
+    sweep_data_hash = _data_hash(data)
     ev_file = evaluator / "evaluator.pt"
     ev_hash = sha256_file(ev_file)[:16] if ev_file.is_file() else "missing"
     known = available_methods()
@@ -95,19 +93,23 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     if missing:
         raise ValueError(f"{sweep.path}: no cell {', '.join(missing)}")
     jobs: list[Job] = []
-    run_args = [str(a) for a in prof.get("run", [])]
-    run_keyed = list(run_args)  # what a run's key holds: the data by its hash, not its path
-    if prof.get("split", "test") == "val":  # the val captions, their Phys-GT the FID reference
-        run_args += ["--split", "val", "--data", str(data)]
-        run_keyed += ["--split", "val", "--data", data_hash]
-    base_args, base_keyed = list(run_args), list(run_keyed)  # a cell's `sampling` goes after them
+    profile_run = [str(a) for a in prof.get("run", [])]
+
+    def val_args(data: Path, data_hash: str) -> tuple[list[str], list[str]]:
+        """A run's arguments and what its key holds of them (the data by its hash, not its path)."""
+        if prof.get("split", "test") != "val":
+            return list(profile_run), list(profile_run)
+        val = ["--split", "val", "--data"]  # the val captions, their Phys-GT the FID reference
+        return [*profile_run, *val, str(data)], [*profile_run, *val, data_hash]
+
+    base_args, base_keyed = val_args(data, sweep_data_hash)  # a cell's `sampling` goes after them
     spec = prof.get("perturb")  # a profile with pushes: every row rolled out under them too
     push_args = ["--perturb", str(spec), *[str(a) for a in prof.get("perturb_run", [])]] if spec else []
 
-    def push_job(cell: Cell, seed: int, payload: dict, argv: tuple[str, ...]) -> Job:
+    def push_job(cell: Cell, seed: int, payload: dict, argv: tuple[str, ...], data_hash: str = "") -> Job:
         pkey = _key({**payload, "kind": "push", "push": push_args})
         return Job(cell, seed, "push", pkey, (*argv, "--out", str(cache / "push" / pkey), *push_args),
-                   cache / "push" / pkey)  # fmt: skip
+                   cache / "push" / pkey, data_hash)  # fmt: skip
 
     for cell in cells:
         if cell.method == "physgt":
@@ -115,18 +117,26 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
                 raise ValueError(
                     f"{sweep.path}, cell {cell.name}: the Phys-GT row samples nothing (no sampling)"
                 )
-            key = _key({"kind": "physgt", "data": data_hash, "evaluator": ev_hash})
+            key = _key({"kind": "physgt", "data": sweep_data_hash, "evaluator": ev_hash})
             jobs.append(Job(cell, 0, "physgt", key, ("eval", "--physgt", str(data), "--split", "test"),
                             cache / "physgt" / key))  # fmt: skip
             if spec:  # Phys-GT's own falls under pushes: the expert tracking each clip (methods.expert)
-                jobs.append(push_job(cell, 0, {"method": "expert", "data": data_hash, "evaluator": ev_hash,
+                jobs.append(push_job(cell, 0, {"method": "expert", "data": sweep_data_hash, "evaluator": ev_hash,
                                                "run": base_keyed}, ("run", "--method", "expert", "--evaluator",
                                                str(evaluator), *_motions_of(data), *base_args)))  # fmt: skip
             continue
         if cell.method not in known:
             continue  # not built yet: the tables print its note
         flags = _sampling_flags(sweep, cell)
-        run_args, run_keyed = [*base_args, *flags], [*base_keyed, *flags]
+        cell_data, data_hash = data, sweep_data_hash
+        if cell.data:
+            cell_data = data.parent / cell.data
+            data_hash = _data_hash(cell_data)
+            if data_hash == "missing":  # a placeholder of its own: no two such cells share a key
+                data_hash = f"missing {cell.data}"
+            _check_based_on(sweep, cell, cell_data, sweep_data_hash)
+        cell_args, cell_keyed = val_args(cell_data, data_hash) if cell.data else (base_args, base_keyed)
+        run_args, run_keyed = [*cell_args, *flags], [*cell_keyed, *flags]
         if not needs_checkpoint(cell.method):  # a reference row: no training
             payload = {"kind": "run", "method": cell.method, "evaluator": ev_hash, "run": run_keyed}
             argv = ("run", "--method", cell.method, "--evaluator", str(evaluator), *run_args)
@@ -149,19 +159,43 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             sets = [a for k, v in overrides.items() for a in ("--set", f"{k}={json.dumps(v)}")]
             if all(j.key != tkey for j in jobs):  # one training for every cell that shares it
                 jobs.append(Job(cell, seed, "train", tkey, ("train", "--method", method, "--config",
-                                prof.get("config", "cpu"), "--data", str(data), "--out", str(tout), *sets), tout))  # fmt: skip
+                                prof.get("config", "cpu"), "--data", str(cell_data), "--out", str(tout), *sets), tout,
+                                data_hash))  # fmt: skip
             rkey = _key(
                 {"kind": "run", "method": cell.method, "train": tkey, "evaluator": ev_hash, "run": run_keyed}
             )
             rout = cache / "run" / rkey
             jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
-                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout))  # fmt: skip
+                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout, data_hash))  # fmt: skip
             if spec:
                 jobs.append(push_job(cell, seed, {"method": cell.method, "train": tkey, "evaluator": ev_hash,
                                                   "run": run_keyed}, ("run", "--method", cell.method, "--ckpt",
                                                   str(tout / "model.pt"), "--evaluator", str(evaluator),
-                                                  *run_args)))  # fmt: skip
+                                                  *run_args), data_hash))  # fmt: skip
     return jobs
+
+
+def _data_hash(data: Path) -> str:
+    """A collection's data hash; a dry run lists the jobs before their inputs exist
+    (``missing_inputs``): their keys then hold a placeholder, and nothing is cached under one."""
+    from harness.data.episodes import load_dataset
+
+    return load_dataset(data).data_hash if (data / "manifest.json").is_file() else "missing"
+
+
+def _check_based_on(sweep: Sweep, cell: Cell, cell_data: Path, sweep_data_hash: str) -> None:
+    """A cell's own collection must be made on the sweep's (``harness collect --base``), so
+    that its val and test episodes are the ones every other cell is judged on."""
+    manifest = cell_data / "manifest.json"
+    if not manifest.is_file() or sweep_data_hash == "missing":
+        return  # listed before it exists (a dry run), as the sweep's own data is
+    base = json.loads(manifest.read_text()).get("base") or {}
+    if base.get("data_hash") != sweep_data_hash:
+        raise ValueError(
+            f"{sweep.path}, cell {cell.name}: {cell_data} was not collected with --base of the sweep's data "
+            f"({sweep_data_hash}; its base: {base.get('data_hash') or 'none'}), so its val and test episodes "
+            "may not be the other cells'"
+        )
 
 
 def _sampling_flags(sweep: Sweep, cell: Cell) -> list[str]:
@@ -307,6 +341,12 @@ def run_sweep(path: str | Path, profile: str = DEFAULT_PROFILE, data: str = "run
     if missing and not dry_run:
         raise ValueError("; ".join(f"{what}: missing (made by `{command}`)" for what, command in missing))
     planned = plan(sweep, profile, Path(data), ev_dir, cache_dir, seeds, only)
+    absent = sorted({j.cell.name: j.cell.data for j in planned if j.data_hash.startswith("missing ")}.items())
+    if absent and not dry_run:
+        raise ValueError("; ".join(
+            f"{sweep.path}, cell {name}: its data {Path(data).parent / d} does not exist yet (a collection made "
+            f"with `harness collect --base {data} --out {Path(data).parent / d} ...`)" for name, d in absent
+        ))  # fmt: skip
     if missing:
         for what, command in missing:
             print(f"[sweep {sweep.name}/{profile}] needs {what}: made by `{command}`", flush=True)

@@ -24,6 +24,10 @@ class Cell:
     # inference settings its runs pass to `harness run` (flag = value): a choice `harness tune`
     # made on val, named beside the cell; keyed into its runs, not into its training
     sampling: dict = field(default_factory=dict)
+    # another collection this cell trains and is rolled out with, in place of the sweep's
+    # --data: a directory beside it made with `harness collect --base` of it (a DAgger round,
+    # noisier train episodes, joined episodes), so its val and test episodes are the same
+    data: str = ""
 
 
 @dataclass(frozen=True)
@@ -71,10 +75,18 @@ def read_sweep(path: str | Path) -> Sweep:
         raise ValueError(f"{path}: unknown key(s) {unknown}")
     cells = []
     for i, c in enumerate(doc.get("cells", []), start=1):
-        bad = sorted(set(c) - {"name", "label", "method", "set", "note", "scale", "sampling"})
+        bad = sorted(set(c) - {"name", "label", "method", "set", "note", "scale", "sampling", "data"})
         if bad or "name" not in c or "method" not in c:
             raise ValueError(f"{path}, cell {i}: needs name and method (and optional label, set, note, scale, "
-                             f"sampling); unknown {bad}")  # fmt: skip
+                             f"sampling, data); unknown {bad}")  # fmt: skip
+        data = c.get("data", "")
+        if not isinstance(data, str) or "/" in data or data in (".", ".."):
+            raise ValueError(f"{path}, cell {c['name']}: data must be the name of a directory beside the "
+                             f"sweep's --data (e.g. \"physgt_d1\"), got {data!r}")  # fmt: skip
+        if data and c["method"] == "physgt":
+            raise ValueError(
+                f"{path}, cell {c['name']}: the Phys-GT row is the sweep's --data; no data of its own"
+            )
         sampling = c.get("sampling", {})
         if not isinstance(sampling, dict) or any(isinstance(v, dict | list) for v in sampling.values()):
             raise ValueError(f"{path}, cell {c['name']}: sampling must be a table of option = value")
@@ -82,7 +94,7 @@ def read_sweep(path: str | Path) -> Sweep:
         if isinstance(scale, bool) or not isinstance(scale, int | float) or scale <= 0:
             raise ValueError(f"{path}, cell {c['name']}: scale must be a positive number, got {scale!r}")
         cells.append(Cell(c["name"], c.get("label", c["name"]), c["method"], dict(c.get("set", {})),
-                          c.get("note", ""), float(scale), dict(sampling)))  # fmt: skip
+                          c.get("note", ""), float(scale), dict(sampling), data))  # fmt: skip
     if not cells:
         raise ValueError(f"{path}: no [[cells]]")
     names = [c.name for c in cells]

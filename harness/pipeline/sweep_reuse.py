@@ -302,7 +302,7 @@ def adoptable(jobs: list, reuse, configs: dict[str, dict], data_hash: str, evalu
                     stage_of[job.out] = held
                 held_in[job.out] = job.out
                 continue
-            name = reuse.training(job.argv[2], configs[job.key], data_hash)
+            name = reuse.training(job.argv[2], configs[job.key], job.data_hash or data_hash)
             if name:
                 found[job.key] = stage_of[job.out] = name
                 held_in[job.out] = reuse.source(name)
@@ -316,7 +316,7 @@ def adoptable(jobs: list, reuse, configs: dict[str, dict], data_hash: str, evalu
                 if given.parent not in held_in:
                     continue  # its training is still to run: nothing can have rolled it out
                 ckpt = held_in[given.parent] / given.name
-            name = name or reuse.rolled(list(job.argv), ckpt, evaluator_hash, data_hash)
+            name = name or reuse.rolled(list(job.argv), ckpt, evaluator_hash, job.data_hash or data_hash)
             if name:
                 found[job.key] = name
     return found
