@@ -169,7 +169,12 @@ def test_reuse_adopts_the_pipeline_stages_that_are_exactly_a_cells_jobs(ready, t
     assert main(["sweep", "mind_ablation", *args, "--dry-run", "--only", "R6", "--seeds", "1"]) == 0
     assert "R6 seed 1 train: to do" in capsys.readouterr().out
     assert not (tmp_path / "cache").exists()  # a dry run adopts nothing
-    assert main(["sweep", "comparison", *args, "--only", "physgt,mind", "--tables"]) == 0
+    # the project's comparison samples MIND at its val choice, which the pipeline's plain run_mind
+    # is not (so its tables stage runs that row again); here the cell as the pipeline runs it
+    lines = open(f"{SWEEPS}/comparison.toml").read().splitlines(keepends=True)
+    comparison = tmp_path / "comparison.toml"
+    comparison.write_text("".join(line for line in lines if not line.startswith("sampling = ")))
+    assert main(["sweep", str(comparison), *args, "--only", "physgt,mind", "--tables"]) == 0
     made = tmp_path / "tables" / "smoke"
     cell = json.loads((made / "comparison" / "mind_seed0.json").read_text())
     source = json.loads((runs / "run" / "mind" / "summary.json").read_text())
@@ -181,7 +186,7 @@ def test_reuse_adopts_the_pipeline_stages_that_are_exactly_a_cells_jobs(ready, t
     assert "| MIND |" in (made / "comparison.md").read_text()
     # adopted entries are cache entries like any other: a second call runs nothing
     capsys.readouterr()
-    assert main(["sweep", "comparison", *args, "--only", "physgt,mind"]) == 0
+    assert main(["sweep", str(comparison), *args, "--only", "physgt,mind"]) == 0
     assert capsys.readouterr().out.count(": cached") == 3
 
 

@@ -252,27 +252,31 @@ STAGES: tuple[Stage, ...] = (
         lambda o: _sha256_files([o / "evaluator" / f for f in ("evaluator.pt", "reference.npz", "test_items.json")]),
         _evaluator_config, 720,
     ),
-    _train_stage("mind", ("ema", "vae", "latent_mean", "latent_std"), 5400),
+    # the training estimates: one torch thread beside another stage, the cpu configs on MIND's
+    # budget (about 2.5-3 one-thread hours each, results/budget/)
+    _train_stage("mind", ("ema", "vae", "latent_mean", "latent_std"), 9500),
     _run_stage("mind", 240),
-    _train_stage("pdp", ("ema",)),
+    _train_stage("pdp", ("ema",), 9500),
     _run_stage("pdp", 360),
-    _train_stage("uniphys", ("model", "vae", "latent_mean", "latent_std")),
+    _train_stage("uniphys", ("model", "vae", "latent_mean", "latent_std"), 9500),
     _run_stage("uniphys", 480),
-    _train_stage("closd", ("ema",)),
+    _train_stage("closd", ("ema",), 9500),
     _run_stage("closd", 900),
     _run_stage("plan_track", 900, trained="closd"),  # the same planner, open loop
     # the paper's comparison tables, from the stages above: `harness sweep --reuse` adopts each
     # training and run that is exactly the comparison sweep's cell (its cpu profile is the
-    # default pipeline), so only the Phys-GT row's physics (seconds), the stand-still row (minutes)
-    # and, on the cpu profile, every row under pushes (its `perturb`: one replication each, the
-    # expert's for Phys-GT; about an hour on 2 cores) are computed here
+    # default pipeline), so only the Phys-GT row's physics (seconds), the stand-still row
+    # (minutes), the rows whose cell samples at its val choice (MIND, UniPhys, the two planner
+    # rows: the plain run stages sample at the configs' defaults) and, on the cpu profile, every
+    # row under pushes (its `perturb`: one replication each, the expert's for Phys-GT) are
+    # computed here: about three hours on 2 cores
     Stage(
         "tables",
         lambda o, w: ["sweep", "comparison", "--data", str(o / "physgt"), "--evaluator", str(o / "evaluator"),
                       "--cache", str(o / "sweeps"), "--out", str(o / "tables"), "--reuse", str(o), "--tables"],
         ("physgt", "evaluator", "mind", "run_mind", "pdp", "run_pdp", "uniphys", "run_uniphys", "closd",
          "run_closd", "run_plan_track"),
-        lambda o: o / "tables", _tables_hash, _tables_config, 4200, summary_at=_tables_summary,
+        lambda o: o / "tables", _tables_hash, _tables_config, 10800, summary_at=_tables_summary,
     ),
 )  # fmt: skip
 NAMES = tuple(s.name for s in STAGES)
