@@ -13,7 +13,12 @@ from harness.pipeline.sweep_file import read_sweep
 from harness.pipeline.tables import render
 
 
-def _sweep(tmp_path, closd_extra: str = "sampling = { guidance = 1.0 }\n", physgt_extra: str = "", name: str = "tuned"):
+def _sweep(
+    tmp_path,
+    closd_extra: str = "sampling = { guidance = 1.0 }\n",
+    physgt_extra: str = "",
+    name: str = "tuned",
+):
     """The comparison sweep with no cell's own ``sampling`` (the project's file has the val
     choices), then ``closd_extra`` and ``physgt_extra`` in those two cells."""
     lines = open("configs/sweeps/comparison.toml").read().splitlines(keepends=True)
@@ -28,7 +33,8 @@ def _sweep(tmp_path, closd_extra: str = "sampling = { guidance = 1.0 }\n", physg
 def test_a_cells_sampling_reaches_its_runs_and_keys_them_but_not_its_training(tmp_path):
     args = ("smoke", tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
     plain = {
-        (j.cell.name, j.kind): j for j in plan(_sweep(tmp_path, "", name="plain"), *args, only=["closd", "plan_track"])
+        (j.cell.name, j.kind): j
+        for j in plan(_sweep(tmp_path, "", name="plain"), *args, only=["closd", "plan_track"])
     }
     tuned = {(j.cell.name, j.kind): j for j in plan(_sweep(tmp_path), *args, only=["closd", "plan_track"])}
     run = tuned[("closd", "run")].argv

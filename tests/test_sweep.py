@@ -356,9 +356,13 @@ def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_
     assert more.data_hash != base.data_hash
     manifest = tmp_path / "physgt_d1" / "manifest.json"
     doc = json.loads(manifest.read_text())
-    manifest.write_text(json.dumps({**doc, "base": {"path": str(tmp_path / "physgt"), "data_hash": base.data_hash}}))
+    manifest.write_text(
+        json.dumps({**doc, "base": {"path": str(tmp_path / "physgt"), "data_hash": base.data_hash}})
+    )
     args = ("smoke", tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
-    jobs = {(j.cell.name, j.kind): j for j in plan(read_sweep("mind_falls"), *args, only=["shipped", "dagger"])}
+    jobs = {
+        (j.cell.name, j.kind): j for j in plan(read_sweep("mind_falls"), *args, only=["shipped", "dagger"])
+    }
     for kind in ("train", "run"):
         argv = jobs[("dagger", kind)].argv
         assert argv[argv.index("--data") + 1] == str(tmp_path / "physgt_d1")
@@ -369,7 +373,9 @@ def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_
     manifest.write_text(json.dumps({**doc, "base": {"data_hash": "0123456789abcdef"}}))
     with pytest.raises(ValueError, match=r"cell dagger: .*physgt_d1 was not collected with --base"):
         plan(read_sweep("mind_falls"), *args, only=["dagger"])
-    absent = [j for j in plan(read_sweep("mind_falls_adit"), *args, only=["noise", "dagger"]) if j.kind == "train"]
+    absent = [
+        j for j in plan(read_sweep("mind_falls_adit"), *args, only=["noise", "dagger"]) if j.kind == "train"
+    ]
     assert len(absent) == 2 and all(j.data_hash.startswith("missing ") for j in absent)
     bad = tmp_path / "bad.toml"
     bad.write_text('[[cells]]\nname = "a"\nmethod = "mind"\ndata = "runs/physgt_d1"\n')
