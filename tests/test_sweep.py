@@ -348,8 +348,8 @@ def test_the_rebased_sweeps_judge_their_flips_against_the_adopted_one(tmp_path, 
 
 def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_on_the_sweeps(tmp_path):
     """A cell's ``data`` (a DAgger round, noisier train episodes: a collection beside the sweep's
-    --data made with --base of it) is what its training and its val run read, under its own
-    hash; one not based on the sweep's data is refused, naming the cell; two cells whose data
+    --data made with --base of it) is what its training reads, under its own hash, while its
+    val run reads the sweep's (the evaluator's own); one not based on the sweep's data is refused, naming the cell; two cells whose data
     does not exist yet do not share a key."""
     base = make_dataset(tmp_path / "physgt")
     more = make_dataset(tmp_path / "physgt_d1", seed=1)
@@ -363,10 +363,10 @@ def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_
     jobs = {
         (j.cell.name, j.kind): j for j in plan(read_sweep("mind_falls"), *args, only=["shipped", "dagger"])
     }
-    for kind in ("train", "run"):
-        argv = jobs[("dagger", kind)].argv
-        assert argv[argv.index("--data") + 1] == str(tmp_path / "physgt_d1")
-        assert jobs[("dagger", kind)].data_hash == more.data_hash
+    for kind, reads, held in (("train", "physgt_d1", more), ("run", "physgt", base)):
+        argv = jobs[("dagger", kind)].argv  # the val run reads the evaluator's own collection
+        assert argv[argv.index("--data") + 1] == str(tmp_path / reads)
+        assert jobs[("dagger", kind)].data_hash == held.data_hash
         assert jobs[("dagger", kind)].key != jobs[("shipped", kind)].key
     argv = jobs[("shipped", "train")].argv
     assert argv[argv.index("--data") + 1] == str(tmp_path / "physgt")

@@ -135,8 +135,8 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             if data_hash == "missing":  # a placeholder of its own: no two such cells share a key
                 data_hash = f"missing {cell.data}"
             _check_based_on(sweep, cell, cell_data, sweep_data_hash)
-        cell_args, cell_keyed = val_args(cell_data, data_hash) if cell.data else (base_args, base_keyed)
-        run_args, run_keyed = [*cell_args, *flags], [*cell_keyed, *flags]
+        # its runs read the sweep's data (the evaluator's own: the same val and test episodes)
+        run_args, run_keyed = [*base_args, *flags], [*base_keyed, *flags]
         if not needs_checkpoint(cell.method):  # a reference row: no training
             payload = {"kind": "run", "method": cell.method, "evaluator": ev_hash, "run": run_keyed}
             argv = ("run", "--method", cell.method, "--evaluator", str(evaluator), *run_args)
@@ -166,12 +166,12 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             )
             rout = cache / "run" / rkey
             jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
-                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout, data_hash))  # fmt: skip
+                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout, sweep_data_hash))  # fmt: skip
             if spec:
                 jobs.append(push_job(cell, seed, {"method": cell.method, "train": tkey, "evaluator": ev_hash,
                                                   "run": run_keyed}, ("run", "--method", cell.method, "--ckpt",
                                                   str(tout / "model.pt"), "--evaluator", str(evaluator),
-                                                  *run_args), data_hash))  # fmt: skip
+                                                  *run_args), sweep_data_hash))  # fmt: skip
     return jobs
 
 

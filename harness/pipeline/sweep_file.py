@@ -24,9 +24,9 @@ class Cell:
     # inference settings its runs pass to `harness run` (flag = value): a choice `harness tune`
     # made on val, named beside the cell; keyed into its runs, not into its training
     sampling: dict = field(default_factory=dict)
-    # another collection this cell trains and is rolled out with, in place of the sweep's
-    # --data: a directory beside it made with `harness collect --base` of it (a DAgger round,
-    # noisier train episodes, joined episodes), so its val and test episodes are the same
+    # another collection this cell trains on, in place of the sweep's --data: a directory beside
+    # it made with `harness collect --base` of it (a DAgger round, noisier train episodes, joined
+    # episodes); its runs read the sweep's data, the evaluator's own
     data: str = ""
 
 
