@@ -62,7 +62,7 @@ class Job:
     key: str
     argv: tuple[str, ...]
     out: Path
-    data_hash: str = ""  # the collection a training or run reads, by its hash
+    data_hash: str = ""  # a training's collection by its hash, where it is a cell's own (else the sweep's)
 
 
 def _motions_of(data: Path) -> list[str]:
@@ -93,23 +93,19 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
     if missing:
         raise ValueError(f"{sweep.path}: no cell {', '.join(missing)}")
     jobs: list[Job] = []
-    profile_run = [str(a) for a in prof.get("run", [])]
-
-    def val_args(data: Path, data_hash: str) -> tuple[list[str], list[str]]:
-        """A run's arguments and what its key holds of them (the data by its hash, not its path)."""
-        if prof.get("split", "test") != "val":
-            return list(profile_run), list(profile_run)
-        val = ["--split", "val", "--data"]  # the val captions, their Phys-GT the FID reference
-        return [*profile_run, *val, str(data)], [*profile_run, *val, data_hash]
-
-    base_args, base_keyed = val_args(data, sweep_data_hash)  # a cell's `sampling` goes after them
+    run_args = [str(a) for a in prof.get("run", [])]
+    run_keyed = list(run_args)  # what a run's key holds: the data by its hash, not its path
+    if prof.get("split", "test") == "val":  # the val captions, their Phys-GT the FID reference
+        run_args += ["--split", "val", "--data", str(data)]
+        run_keyed += ["--split", "val", "--data", sweep_data_hash]
+    base_args, base_keyed = list(run_args), list(run_keyed)  # a cell's `sampling` goes after them
     spec = prof.get("perturb")  # a profile with pushes: every row rolled out under them too
     push_args = ["--perturb", str(spec), *[str(a) for a in prof.get("perturb_run", [])]] if spec else []
 
-    def push_job(cell: Cell, seed: int, payload: dict, argv: tuple[str, ...], data_hash: str = "") -> Job:
+    def push_job(cell: Cell, seed: int, payload: dict, argv: tuple[str, ...]) -> Job:
         pkey = _key({**payload, "kind": "push", "push": push_args})
         return Job(cell, seed, "push", pkey, (*argv, "--out", str(cache / "push" / pkey), *push_args),
-                   cache / "push" / pkey, data_hash)  # fmt: skip
+                   cache / "push" / pkey)  # fmt: skip
 
     for cell in cells:
         if cell.method == "physgt":
@@ -166,12 +162,12 @@ def plan(sweep: Sweep, profile: str, data: Path, evaluator: Path, cache: Path, s
             )
             rout = cache / "run" / rkey
             jobs.append(Job(cell, seed, "run", rkey, ("run", "--method", cell.method, "--ckpt", str(tout / "model.pt"),
-                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout, sweep_data_hash))  # fmt: skip
+                            "--evaluator", str(evaluator), "--out", str(rout), *run_args), rout))  # fmt: skip
             if spec:
                 jobs.append(push_job(cell, seed, {"method": cell.method, "train": tkey, "evaluator": ev_hash,
                                                   "run": run_keyed}, ("run", "--method", cell.method, "--ckpt",
                                                   str(tout / "model.pt"), "--evaluator", str(evaluator),
-                                                  *run_args), sweep_data_hash))  # fmt: skip
+                                                  *run_args)))  # fmt: skip
     return jobs
 
 
