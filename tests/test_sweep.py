@@ -346,6 +346,20 @@ def test_the_rebased_sweeps_judge_their_flips_against_the_adopted_one(tmp_path, 
     assert first == adopted
 
 
+def test_the_dagger_rounds_sweep_starts_from_the_rebased_falls_sweeps_round(tmp_path):
+    """mind_dagger_rounds judges later DAgger rounds against the first, which is the same
+    training and val run as mind_falls_adit's dagger cell; each round trains on its own
+    collection at the default's budget."""
+    args = ("cpu", tmp_path / "physgt", tmp_path / "evaluator", tmp_path / "cache")
+    rounds = read_sweep("mind_dagger_rounds")
+    assert [c.data for c in rounds.cells] == ["physgt_d1a", "physgt_d2a"]
+    assert rounds.profile("cpu")["split"] == "val"
+    first = {j.kind: j.key for j in plan(rounds, *args, only=["dagger1"])}
+    assert first == {j.kind: j.key for j in plan(read_sweep("mind_falls_adit"), *args, only=["dagger"])}
+    second = [j for j in plan(rounds, *args, only=["dagger2"]) if j.kind == "train"]
+    assert second[0].key != first["train"] and "iters" not in " ".join(second[0].argv)
+
+
 def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_on_the_sweeps(tmp_path):
     """A cell's ``data`` (a DAgger round, noisier train episodes: a collection beside the sweep's
     --data made with --base of it) is what its training reads, under its own hash, while its
@@ -372,6 +386,21 @@ def test_a_cell_with_its_own_collection_trains_and_runs_on_it_and_must_be_based_
     assert argv[argv.index("--data") + 1] == str(tmp_path / "physgt")
     manifest.write_text(json.dumps({**doc, "base": {"data_hash": "0123456789abcdef"}}))
     with pytest.raises(ValueError, match=r"cell dagger: .*physgt_d1 was not collected with --base"):
+        plan(read_sweep("mind_falls"), *args, only=["dagger"])
+    # a second round is collected on the first: the bases are followed back to the sweep's data
+    first = make_dataset(tmp_path / "physgt_r1", seed=2)
+    for name, on in (("physgt_r1", tmp_path / "physgt"), ("physgt_d1", tmp_path / "physgt_r1")):
+        held = json.loads((tmp_path / name / "manifest.json").read_text())
+        on_hash = base.data_hash if name == "physgt_r1" else first.data_hash
+        (tmp_path / name / "manifest.json").write_text(
+            json.dumps({**held, "base": {"path": f"/elsewhere/{on.name}", "data_hash": on_hash}})
+        )
+    assert any(j.kind == "train" for j in plan(read_sweep("mind_falls"), *args, only=["dagger"]))
+    held = json.loads((tmp_path / "physgt_r1" / "manifest.json").read_text())
+    (tmp_path / "physgt_r1" / "manifest.json").write_text(
+        json.dumps({**held, "base": {"path": "/elsewhere/physgt_r1", "data_hash": first.data_hash}})
+    )  # a loop of bases never reaches the sweep's data
+    with pytest.raises(ValueError, match=r"bases followed: physgt_d1 <- physgt_r1;"):
         plan(read_sweep("mind_falls"), *args, only=["dagger"])
     absent = [
         j for j in plan(read_sweep("mind_falls_adit"), *args, only=["noise", "dagger"]) if j.kind == "train"

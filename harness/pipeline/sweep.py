@@ -181,17 +181,27 @@ def _data_hash(data: Path) -> str:
 
 def _check_based_on(sweep: Sweep, cell: Cell, cell_data: Path, sweep_data_hash: str) -> None:
     """A cell's own collection must be made on the sweep's (``harness collect --base``), so
-    that its val and test episodes are the ones every other cell is judged on."""
+    that its val and test episodes are the ones every other cell is judged on. A later DAgger
+    round is made on the round before it, so the bases are followed back, each one a collection
+    beside the sweep's data whose own hash is the one its successor recorded."""
     manifest = cell_data / "manifest.json"
     if not manifest.is_file() or sweep_data_hash == "missing":
         return  # listed before it exists (a dry run), as the sweep's own data is
+    chain = [cell_data.name]
     base = json.loads(manifest.read_text()).get("base") or {}
-    if base.get("data_hash") != sweep_data_hash:
-        raise ValueError(
-            f"{sweep.path}, cell {cell.name}: {cell_data} was not collected with --base of the sweep's data "
-            f"({sweep_data_hash}; its base: {base.get('data_hash') or 'none'}), so its val and test episodes "
-            "may not be the other cells'"
-        )
+    while base.get("data_hash") != sweep_data_hash:
+        step = cell_data.parent / Path(base.get("path") or "").name
+        doc = json.loads((step / "manifest.json").read_text()) if (step / "manifest.json").is_file() else {}
+        found = bool(base.get("path")) and doc.get("data_hash") == base.get("data_hash")
+        if not found or step.name in chain or len(chain) >= 16:
+            raise ValueError(
+                f"{sweep.path}, cell {cell.name}: {cell_data} was not collected with --base of the sweep's data "
+                f"({sweep_data_hash}), nor on a collection beside it that was (bases followed: "
+                f"{' <- '.join(chain)}; the last one's base: {base.get('data_hash') or 'none'}), so its val and "
+                "test episodes may not be the other cells'"
+            )
+        chain.append(step.name)
+        base = doc.get("base") or {}
 
 
 def _sampling_flags(sweep: Sweep, cell: Cell) -> list[str]:
