@@ -283,7 +283,12 @@ def test_reuse_adopts_a_finished_plain_run_of_the_job_it_would_make(ready, tmp_p
     (old / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if k != "inputs"}))
     assert main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(old), "--dry-run"]) == 0
     assert f"pdp seed 0 run: adopt {old}" in capsys.readouterr().out
-    t = datetime.fromisoformat(summary["provenance"]["created_utc"]).timestamp() + 60
+    # created_utc keeps whole seconds: a checkpoint written in the second the run began is older
+    began = datetime.fromisoformat(summary["provenance"]["created_utc"]).timestamp()
+    os.utime(plain / "model.pt", (began + 0.9, began + 0.9))
+    assert main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(old), "--dry-run"]) == 0
+    assert f"pdp seed 0 run: adopt {old}" in capsys.readouterr().out
+    t = began + 60
     os.utime(plain / "model.pt", (t, t))  # touched after the run began
     assert main(["sweep", "comparison", *args, "--reuse", str(plain), "--reuse", str(old), "--dry-run"]) == 0
     assert "pdp seed 0 run: to do" in capsys.readouterr().out

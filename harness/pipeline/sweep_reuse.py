@@ -205,7 +205,9 @@ class Rolled(_Plain):
             return None
         if rp.run_config(list(mine)) != rp.run_config(list(argv)):
             return None
-        began = datetime.fromisoformat(prov["created_utc"]).timestamp()
+        # created_utc is truncated to the second: a file written in the second the run began
+        # (its checkpoint, when the run follows its training at once) is still older than the run
+        began = datetime.fromisoformat(prov["created_utc"]).timestamp() + 1.0
         inputs = s.get("inputs")
 
         def same(recorded: str | None, field: str, want: str) -> bool:
