@@ -5,11 +5,14 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import os
 import platform
 import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
+
+from harness.kernels import PINS
 
 _PACKAGES = ("harness", "mujoco", "numpy", "torch", "rerun-sdk", "pandas", "scipy", "transformers")
 _ARGS: list[str] | None = None
@@ -63,6 +66,13 @@ def numerics() -> dict[str, str]:
                 )
     except ImportError:
         pass
+    numpy = sys.modules.get("numpy")
+    if numpy is not None:  # the SIMD targets numpy dispatches to here (harness/kernels.py pins them)
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+        out["numpy_simd"] = " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
+    pinned = {k: os.environ[k] for k in PINS if k in os.environ}
+    out["kernel_pins"] = " ".join(f"{k}={v}" for k, v in pinned.items()) or "none"
     if "torch" in sys.modules:  # only where the command uses it (importing it takes seconds)
         torch = sys.modules["torch"]
         out["torch_cpu"] = torch.backends.cpu.get_cpu_capability()

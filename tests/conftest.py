@@ -5,6 +5,9 @@ import os
 if "DISPLAY" not in os.environ:
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+import harness  # noqa: F401  (pins the CPU kernels before numpy loads: harness/kernels.py)
+
+# isort: split
 import numpy as np
 import pytest
 

@@ -1,0 +1,73 @@
+"""The CPU kernel families pinned at start-up, so that x86-64 machines with AVX-512 compute the
+bits an AVX2 machine computes.
+
+Why: numpy and torch pick their SIMD loops and BLAS kernels by CPU, and the project's results
+(a library, a collection, a training) carry last-bit differences into visibly different clips
+and rollouts. Measured on an AVX-512 AMD EPYC (docs/motion.md, "Across machines"): the default
+procedural library hashed ``91b321c8a8598518`` with numpy's AVX-512 loops and ``4744445884796b09``,
+the AVX2 machine's that the shipped checkpoints were made on, with them off. On an AVX2 machine
+every pin below is what the libraries pick anyway, so pinning moves nothing there.
+
+``harness/__init__.py`` calls :func:`pin_kernels` before anything imports numpy or torch (both
+read these variables once, when they load). A variable the user has set is left as it is, and
+``HARNESS_NATIVE_KERNELS=1`` turns the pinning off. What each run got is recorded in its
+provenance (``harness.provenance.numerics``).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from collections.abc import MutableMapping
+from pathlib import Path
+
+# numpy's dispatch targets above x86-64-v3 (numpy 2.x names; naming one the CPU lacks is allowed),
+# torch's ATen loops, MKL's and oneDNN's instruction sets (caps, not modes), OpenBLAS's kernels
+PINS: dict[str, str] = {
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+    "ATEN_CPU_CAPABILITY": "avx2",
+    "MKL_ENABLE_INSTRUCTIONS": "AVX2",
+    "ONEDNN_MAX_CPU_ISA": "AVX2",
+    "OPENBLAS_CORETYPE": "Haswell",
+}
+OPT_OUT = "HARNESS_NATIVE_KERNELS"
+# x86-64-v3's own flags: without them the AVX2 kernels would not run at all
+_NEEDED = frozenset({"avx2", "fma", "bmi2"})
+
+
+def cpu_flags(cpuinfo: str | None = None) -> frozenset[str]:
+    """The ``flags`` of /proc/cpuinfo's first processor (empty where there is none)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return frozenset()
+    for line in cpuinfo.splitlines():
+        if line.startswith("flags"):
+            return frozenset(line.split(":", 1)[1].split())
+    return frozenset()
+
+
+def pin_kernels(
+    environ: MutableMapping[str, str] | None = None,
+    machine: str | None = None,
+    flags: frozenset[str] | None = None,
+) -> dict[str, str]:
+    """Set every pin of :data:`PINS` the environment does not set already; returns those set.
+
+    Nothing is set off x86-64, on a CPU without AVX2 and FMA (whose native kernels are older
+    than the pins), or when ``HARNESS_NATIVE_KERNELS=1``.
+    """
+    environ = os.environ if environ is None else environ
+    if environ.get(OPT_OUT) == "1":
+        return {}
+    if (machine or platform.machine()).lower() not in ("x86_64", "amd64"):
+        return {}
+    if not _NEEDED <= (cpu_flags() if flags is None else flags):
+        return {}
+    done = {}
+    for name, value in PINS.items():
+        if name not in environ:
+            environ[name] = value
+            done[name] = value
+    return done
