@@ -314,3 +314,34 @@ def test_eval_physgt_row_measures_clean_successful_episodes_of_the_split(tmp_pat
     assert "--physgt computes physics metrics only" in capsys.readouterr().err
     assert _exit_code(["eval", "--physgt", str(root), "--split", "val", "--quiet"]) == 2
     assert "no successful clean episodes in the val split" in capsys.readouterr().err
+
+
+def test_kernel_check_finds_the_stored_embeddings_again_and_a_changed_bit(trained, dataset, tmp_path):
+    import shutil
+
+    from studies.kernel_check import check
+    from studies.kernel_check import main as kernel_check
+
+    out, _ = trained
+    res = check(dataset.root, out)
+    assert res["identical"] and res["max_abs_diff"] == 0.0 and res["data_hash"] == dataset.data_hash
+    moved = tmp_path / "ev"
+    shutil.copytree(out, moved)
+    with np.load(moved / "reference.npz") as z:
+        motion, ids = z["motion"].copy(), z["episode_id"]
+    motion[0, 0] = np.nextafter(motion[0, 0], np.inf)  # one bit of one embedding
+    np.savez(moved / "reference.npz", motion=motion, episode_id=ids)
+    res = check(dataset.root, moved)
+    assert not res["identical"] and 0 < res["max_abs_diff"] < 1e-12
+    assert (
+        kernel_check(
+            ["--data", str(dataset.root), "--evaluator", str(out), "--out", str(tmp_path / "k.json")]
+        )
+        == 0
+    )
+    rec = json.loads((tmp_path / "k.json").read_text())
+    assert rec["identical"] and rec["provenance"]["numerics"]["kernel_pins"]
+    other = make_dataset(tmp_path / "other", seed=1)
+    with pytest.raises(ValueError, match="data hash"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check(other.root, out)
