@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ import torch
 from evaluators.evaluator import REFERENCE, Evaluator
 from harness.data.episodes import load_dataset
 from harness.io import write_json_atomic
-from harness.provenance import provenance
+from harness.provenance import provenance, set_command
 
 
 def check(data_dir: str | Path, evaluator_dir: str | Path) -> dict:
@@ -50,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--evaluator", default="checkpoints/evaluator", help="evaluator directory")
     p.add_argument("--out", help="write the figures and provenance as JSON here")
     args = p.parse_args(argv)
+    set_command(["kernel_check", *(sys.argv[1:] if argv is None else argv)])
     torch.set_num_threads(1)  # a reduction split over threads could differ in its last bit
     res = check(args.data, args.evaluator)
     print(json.dumps(res))
