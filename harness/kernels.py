@@ -7,6 +7,9 @@ and rollouts. Measured on an AVX-512 AMD EPYC (docs/motion.md, "Across machines"
 procedural library hashed ``91b321c8a8598518`` with numpy's AVX-512 loops and ``4744445884796b09``,
 the AVX2 machine's that the shipped checkpoints were made on, with them off. On an AVX2 machine
 every pin below is what the libraries pick anyway, so pinning moves nothing there.
+On that AVX-512 machine the default collection also came out to the shipped hash and the
+shipped evaluator's embeddings bit for bit (``python -m studies.kernel_check``); an Intel CPU,
+where MKL may choose its code by vendor, has not been checked.
 
 ``harness/__init__.py`` calls :func:`pin_kernels` before anything imports numpy or torch (both
 read these variables once, when they load). A variable the user has set is left as it is, and
