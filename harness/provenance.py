@@ -54,7 +54,8 @@ def numerics() -> dict[str, str]:
     """The CPU and the kernels its libraries picked for it. Floating-point results depend on
     them, not only on the package versions: OpenBLAS chooses its kernels by CPU (Haswell's on an
     AVX2 machine, SkylakeX's with AVX-512), and so does torch; one procedural library built on
-    two CPUs of the same packages differed in its data hash (docs/motion.md, "Across machines")."""
+    two CPUs of the same packages differed in its data hash (docs/motion.md, "Across machines").
+    Also which SIMD targets numpy dispatches to and which kernel pins (harness/kernels.py) are set."""
     out = {"machine": platform.machine(), "cpu": _cpu_model()}
     try:
         from threadpoolctl import threadpool_info
@@ -66,11 +67,13 @@ def numerics() -> dict[str, str]:
                 )
     except ImportError:
         pass
-    numpy = sys.modules.get("numpy")
-    if numpy is not None:  # the SIMD targets numpy dispatches to here (harness/kernels.py pins them)
-        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
-        out["numpy_simd"] = " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
+    if "numpy" in sys.modules:  # the SIMD targets numpy dispatches to here (harness/kernels.py pins them)
+        try:
+            from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        except ImportError:  # numpy 1.x keeps them elsewhere
+            pass
+        else:
+            out["numpy_simd"] = " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
     pinned = {k: os.environ[k] for k in PINS if k in os.environ}
     out["kernel_pins"] = " ".join(f"{k}={v}" for k, v in pinned.items()) or "none"
     if "torch" in sys.modules:  # only where the command uses it (importing it takes seconds)
