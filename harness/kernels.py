@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import platform
 from collections.abc import MutableMapping
+from importlib import metadata
 from pathlib import Path
 
 # numpy's dispatch targets above x86-64-v3 (numpy 2.x names; naming one the CPU lacks is allowed),
@@ -51,15 +52,26 @@ def cpu_flags(cpuinfo: str | None = None) -> frozenset[str]:
     return frozenset()
 
 
+def _numpy_2(version: str | None) -> bool:
+    """Whether numpy (``version``, else the installed one, read without importing it) is 2.x or later."""
+    if version is None:
+        try:
+            version = metadata.version("numpy")
+        except metadata.PackageNotFoundError:
+            return False
+    return int(version.split(".")[0]) >= 2
+
+
 def pin_kernels(
     environ: MutableMapping[str, str] | None = None,
     machine: str | None = None,
     flags: frozenset[str] | None = None,
+    numpy_version: str | None = None,
 ) -> dict[str, str]:
     """Set every pin of :data:`PINS` the environment does not set already; returns those set.
 
     Nothing is set off x86-64, on a CPU without AVX2 and FMA (whose native kernels are older
-    than the pins), or when ``HARNESS_NATIVE_KERNELS=1``.
+    than the pins), or when ``HARNESS_NATIVE_KERNELS=1``; numpy's pin only with numpy 2 or later.
     """
     environ = os.environ if environ is None else environ
     if environ.get(OPT_OUT) == "1":
@@ -70,6 +82,8 @@ def pin_kernels(
         return {}
     done = {}
     for name, value in PINS.items():
+        if name == "NPY_DISABLE_CPU_FEATURES" and not _numpy_2(numpy_version):
+            continue  # numpy 1.x names its targets otherwise (and warns at import of names it lacks)
         if name not in environ:
             environ[name] = value
             done[name] = value

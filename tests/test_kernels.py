@@ -10,10 +10,12 @@ V3 = frozenset({"sse4_2", "avx", "avx2", "fma", "bmi2", "avx512f"})
 
 def test_pins_set_on_an_avx2_x86_machine_and_the_users_own_value_kept():
     env = {"ATEN_CPU_CAPABILITY": "default"}
-    done = pin_kernels(env, machine="x86_64", flags=V3)
+    done = pin_kernels(env, machine="x86_64", flags=V3, numpy_version="2.4.6")
     assert env["ATEN_CPU_CAPABILITY"] == "default" and "ATEN_CPU_CAPABILITY" not in done
     assert done == {k: v for k, v in PINS.items() if k != "ATEN_CPU_CAPABILITY"}
     assert env["NPY_DISABLE_CPU_FEATURES"].split()[0] == "X86_V4"
+    old_numpy = pin_kernels(env := {}, machine="x86_64", flags=V3, numpy_version="1.26.4")
+    assert "NPY_DISABLE_CPU_FEATURES" not in env and old_numpy["ATEN_CPU_CAPABILITY"] == "avx2"
 
 
 def test_nothing_pinned_off_x86_without_avx2_or_when_opted_out():
