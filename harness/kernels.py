@@ -39,17 +39,23 @@ OPT_OUT = "HARNESS_NATIVE_KERNELS"
 _NEEDED = frozenset({"avx2", "fma", "bmi2"})
 
 
-def cpu_flags(cpuinfo: str | None = None) -> frozenset[str]:
-    """The ``flags`` of /proc/cpuinfo's first processor (empty where there is none)."""
+def cpuinfo_field(key: str, cpuinfo: str | None = None) -> str | None:
+    """The value of ``key`` (``flags``, ``model name``) for /proc/cpuinfo's first processor, or
+    of the ``cpuinfo`` text; None where there is none."""
     if cpuinfo is None:
         try:
             cpuinfo = Path("/proc/cpuinfo").read_text()
         except OSError:
-            return frozenset()
+            return None
     for line in cpuinfo.splitlines():
-        if line.startswith("flags"):
-            return frozenset(line.split(":", 1)[1].split())
-    return frozenset()
+        if line.startswith(key):
+            return line.split(":", 1)[1].strip()
+    return None
+
+
+def cpu_flags(cpuinfo: str | None = None) -> frozenset[str]:
+    """The ``flags`` of /proc/cpuinfo's first processor (empty where there is none)."""
+    return frozenset((cpuinfo_field("flags", cpuinfo) or "").split())
 
 
 def _numpy_2(version: str | None) -> bool:

@@ -12,7 +12,7 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-from harness.kernels import PINS
+from harness.kernels import PINS, cpuinfo_field
 
 _PACKAGES = ("harness", "mujoco", "numpy", "torch", "rerun-sdk", "pandas", "scipy", "transformers")
 _ARGS: list[str] | None = None
@@ -83,13 +83,7 @@ def numerics() -> dict[str, str]:
 
 
 def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+    return cpuinfo_field("model name") or platform.processor() or "unknown"
 
 
 def config_hash(config: dict) -> str:

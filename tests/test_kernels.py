@@ -1,9 +1,11 @@
 """The kernel pins of harness/kernels.py: where they are set, and that the user's word wins."""
 
+import json
+import os
 import subprocess
 import sys
 
-from harness.kernels import OPT_OUT, PINS, cpu_flags, pin_kernels
+from harness.kernels import OPT_OUT, PINS, cpu_flags, cpuinfo_field, pin_kernels
 
 V3 = frozenset({"sse4_2", "avx", "avx2", "fma", "bmi2", "avx512f"})
 
@@ -30,6 +32,7 @@ def test_cpu_flags_read_from_cpuinfo_text():
     text = "processor\t: 0\nmodel name\t: X\nflags\t\t: fpu avx2 fma\n\nprocessor\t: 1\nflags\t: fpu\n"
     assert cpu_flags(text) == frozenset({"fpu", "avx2", "fma"})
     assert cpu_flags("processor : 0\n") == frozenset()
+    assert cpuinfo_field("model name", text) == "X" and cpuinfo_field("model name", "flags : a\n") is None
 
 
 def test_importing_harness_pins_numpy_before_it_loads_and_provenance_says_so():
@@ -37,9 +40,9 @@ def test_importing_harness_pins_numpy_before_it_loads_and_provenance_says_so():
     code = (
         "import harness, numpy, json; from harness.provenance import numerics; print(json.dumps(numerics()))"
     )
-    env = {k: v for k, v in __import__("os").environ.items() if k not in PINS and k != OPT_OUT}
+    env = {k: v for k, v in os.environ.items() if k not in PINS and k != OPT_OUT}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    rec = __import__("json").loads(out.stdout)
+    rec = json.loads(out.stdout)
     if pin_kernels({}, flags=cpu_flags()):  # this machine gets the pins
         assert "X86_V4" not in rec["numpy_simd"].split()
         assert "NPY_DISABLE_CPU_FEATURES=X86_V4" in rec["kernel_pins"]
