@@ -9,7 +9,8 @@ checkpoint's figure, so an interrupted call resumes):
 - phrasings: ``studies.phrasings`` on ``results/generate/val_phrasings.toml``, 2 replications;
 - switches: ``studies.caption_switch --pairs choose``, 8 replications;
 
-and applies the sweep file's rule (``decide``): a flip replaces the default (the first cell)
+and applies the sweep file's rule (``decide``) to every cell that has run (a flip with no val
+run yet is listed as not run; the default, the first cell, must have one): a flip replaces the default (the first cell)
 only if its target figure is better beyond the two cells' 95 % half-widths together and
 neither its val top-3 nor its val falls is worse beyond theirs. A flip's target is named by
 the option it sets (``TARGETS``). Writes ``OUT/choice.md`` and ``OUT/choice.json`` beside the
@@ -114,6 +115,10 @@ def choose(sweep_file: str = "mind_words", profile: str = "cpu", cells: str | li
         # the first of ``dirs`` that holds the cell (a flip run on other data has a dir of its own)
         found = [sorted((Path(d) / profile / sweep.name).glob(f"{cell.name}_seed*.json")) for d in dirs]
         files = next((f for f in found if f), [])
+        if not files and rows:  # a flip not run yet: judged when it is (the default must be there)
+            rows.append({"cell": cell.name, "label": cell.label, "sets": dict(cell.sets), "checkpoint": None,
+                         "target": target_of(cell), "figures": None})  # fmt: skip
+            continue
         if len(files) != 1:
             raise ValueError(
                 f"{', '.join(str(Path(d) / profile / sweep.name) for d in dirs)}: cell {cell.name} has "
@@ -132,13 +137,16 @@ def choose(sweep_file: str = "mind_words", profile: str = "cpu", cells: str | li
                      "target": target_of(cell), "figures": f})  # fmt: skip
     base = rows[0]["figures"]
     for r in rows[1:]:
-        if r["target"] is None:
+        if r["figures"] is None:
+            r["adopt"], r["why"] = False, "not run yet"
+        elif r["target"] is None:
             r["adopt"], r["why"] = False, "no target figure (flips no caption option)"
         else:
             r["adopt"], r["why"] = decide(base, r["figures"], r["target"])
     rows[0]["adopt"], rows[0]["why"] = None, "the default"
     adopted = {k: v for r in rows[1:] if r["adopt"] for k, v in r["sets"].items()}
     doc = {"sweep": str(sweep.path), "profile": profile, "rows": rows, "adopted": adopted,
+           "complete": all(r["figures"] is not None for r in rows),
            "rule": "a flip replaces the default only if its target figure is better beyond the two cells' 95 % "
                    "half-widths together and neither val top-3 nor val falls is worse beyond theirs"}  # fmt: skip
     write_json_atomic(outp / "choice.json", doc)
@@ -152,12 +160,16 @@ def _table(doc: dict) -> str:
              "|---|---|---|---|---|---|"]  # fmt: skip
     for r in doc["rows"]:
         f = r["figures"]
+        if f is None:
+            lines.append(f"| {r['label']} | — | — | — | — | {r['why']} |")
+            continue
         lines.append(f"| {r['label']} | {f['top3']:.3f} ± {f['top3_ci']:.3f} | {100 * f['fall_rate']:.1f} % ± "
                      f"{100 * f['fall_ci']:.1f} | {f['phrasings']:.3f} ± {f['phrasings_ci']:.3f} | "
                      f"{f['switches']:.3f} ± {f['switches_ci']:.3f} | {r['why']} |")  # fmt: skip
     lines += [
         "",
-        "Adopted: " + (json.dumps(doc["adopted"]) if doc["adopted"] else "none (the default stays)"),
+        "Adopted: " + (json.dumps(doc["adopted"]) if doc["adopted"] else "none (the default stays)")
+        + ("" if doc["complete"] else " (of the cells run so far)"),
         "",
     ]
     return "\n".join(lines)

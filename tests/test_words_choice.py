@@ -76,6 +76,17 @@ def test_the_choice_reads_each_cells_val_run_and_measurements_and_writes_its_tab
     table = (out / "choice.md").read_text()
     assert "qualifies" in table and 'Adopted: {"paraphrase": 0.5}' in table
     assert json.loads((out / "choice.json").read_text())["adopted"] == {"paraphrase": 0.5}
+    assert doc["complete"]
+    (cells / "switch_seed0.json").unlink()  # a flip not run yet is listed, and judged when it has run
+    doc = choose("mind_words", "cpu", str(tmp_path / "cells"), out=str(out), progress=False)
+    by = {r["cell"]: r for r in doc["rows"]}
+    assert not doc["complete"] and by["switch"]["why"] == "not run yet" and not by["switch"]["adopt"]
+    assert doc["adopted"] == {"paraphrase": 0.5}
+    assert "not run yet" in (out / "choice.md").read_text() and "of the cells run so far" in (out / "choice.md").read_text()
+    (cells / "shipped_seed0.json").rename(cells / "kept.json")  # the default itself must have run
+    with pytest.raises(ValueError, match="cell shipped has 0 summaries"):
+        choose("mind_words", "cpu", str(tmp_path / "cells"), out=str(out), progress=False)
+    (cells / "kept.json").rename(cells / "shipped_seed0.json")
     (cells / "switch_seed0.json").write_text(json.dumps({"split": "test"}))
     with pytest.raises(ValueError, match="choices are made on val"):
         choose("mind_words", "cpu", str(tmp_path / "cells"), out=str(out), progress=False)
